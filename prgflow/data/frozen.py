@@ -1,0 +1,94 @@
+"""Frozen evaluation sets: recreated bit-for-bit from a seed.
+
+Four standard sets, ``gamma1-clean``, ``gamma1-da``, ``gamma2-clean``,
+``gamma2-da``, each of ``n`` pairs cut from the *test* split of the embedded
+corpus (or any other source spec).  Pair ``i`` of a set uses its own generator
+``default_rng([seed, gamma_id, i])`` and image ``i mod n_images``, so a set is
+the same on every machine and any prefix of it is a valid smaller set.  The DA
+set of a gamma shares crops and labels with its clean set (the augmentation
+draws from ``default_rng([seed, gamma_id, i, 1])``): the two differ only by the
+photometric perturbation.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+
+from prgflow.data.augment import AugmentConfig
+from prgflow.data.pairs import GAMMAS, PairConfig, sample_pair, to_grey
+from prgflow.data.sources import build_source
+from prgflow.errors import DataError, InputError
+
+DEFAULT_SEED = 2020  # the paper's year; any fixed number would do
+DEFAULT_N = 1000
+SET_NAMES = ("gamma1-clean", "gamma1-da", "gamma2-clean", "gamma2-da")
+
+
+@dataclass(frozen=True)
+class FrozenSet:
+    """``p1``, ``p2``: ``[N, 128, 128, 3]`` uint8 RGB; ``labels``: ``[N, 3]`` = s, tx, ty."""
+
+    name: str
+    gamma: str
+    da: bool
+    p1: np.ndarray
+    p2: np.ndarray
+    labels: np.ndarray
+    source: str
+    seed: int
+
+    def __len__(self) -> int:
+        return len(self.labels)
+
+    def inputs(self, grey: bool) -> tuple[np.ndarray, np.ndarray]:
+        """The patches as the network sees them (grey ``[N,128,128,1]`` or RGB)."""
+        if grey:
+            return to_grey(self.p1), to_grey(self.p2)
+        return self.p1, self.p2
+
+
+def parse_set_name(name: str) -> tuple[str, bool]:
+    gamma, _, kind = name.partition("-")
+    if gamma not in GAMMAS or kind not in ("clean", "da"):
+        raise InputError(f"unknown frozen set {name!r}; use one of {SET_NAMES}")
+    return gamma, kind == "da"
+
+
+@lru_cache(maxsize=16)
+def frozen_set(
+    name: str, n: int = DEFAULT_N, source: str = "embedded:test", seed: int = DEFAULT_SEED, da_strength: float = 1.0
+) -> FrozenSet:
+    """Build (or fetch from the in-process cache) one frozen evaluation set."""
+    gamma, da = parse_set_name(name)
+    if n <= 0:
+        raise InputError(f"a frozen set needs at least one pair, not n={n}")
+    src = build_source(source)
+    images = []
+    for i in range(len(src)) if len(src) < 1000 else range(64):
+        img = src.load(i)
+        if img is not None:
+            images.append(img)
+    if not images:
+        raise DataError(f"no readable image in {source}")
+    cfg = PairConfig(gamma=GAMMAS[gamma], da=AugmentConfig(strength=da_strength) if da else None)
+    gamma_id = sorted(GAMMAS).index(gamma)
+    p1s, p2s, hs = [], [], []
+    for i in range(n):
+        rng = np.random.default_rng([seed, gamma_id, i])
+        da_rng = np.random.default_rng([seed, gamma_id, i, 1])
+        p1, p2, h = sample_pair(images[i % len(images)], rng, cfg, da_rng=da_rng)
+        p1s.append(p1)
+        p2s.append(p2)
+        hs.append(h)
+    arr = lambda xs: np.stack(xs)  # noqa: E731
+    out = FrozenSet(name, gamma, da, arr(p1s), arr(p2s), arr(hs), source, seed)
+    for a in (out.p1, out.p2, out.labels):
+        a.setflags(write=False)
+    return out
+
+
+def standard_sets(n: int = DEFAULT_N, source: str = "embedded:test", seed: int = DEFAULT_SEED) -> list[FrozenSet]:
+    return [frozen_set(name, n, source, seed) for name in SET_NAMES]

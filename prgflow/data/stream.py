@@ -1,0 +1,86 @@
+"""On-the-fly pair stream for training: a PyTorch ``IterableDataset``.
+
+Each worker keeps a bank of decoded images and cuts pairs from them, replacing
+one image of the bank every ``refresh_every`` pairs (decoding a JPEG costs far
+more than cutting a pair).  Seeds: worker ``w`` of rank ``r`` in epoch ``e``
+draws from ``default_rng([seed, r, w, e])``, so runs are reproducible and
+workers never repeat one another.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+from torch.utils.data import IterableDataset, get_worker_info
+
+from prgflow.data.augment import AugmentConfig
+from prgflow.data.pairs import PairConfig, sample_pair, stack_pair, to_grey
+from prgflow.data.sources import build_source
+from prgflow.errors import DataError
+
+
+@dataclass
+class StreamConfig:
+    source: str = "embedded:train+procedural"
+    gamma: tuple[float, float, float] = (0.25, 0.20, 0.20)
+    da_strength: float = 0.0
+    grey: bool = True
+    batch_size: int = 32
+    seed: int = 0
+    bank_size: int = 48
+    refresh_every: int = 8
+    rank: int = 0
+    extra: dict = field(default_factory=dict)
+
+
+class PairStream(IterableDataset):
+    """Yields batches ``(x, h)``: ``x`` uint8 ``[B, 2C, 128, 128]``, ``h`` float32 ``[B, 3]``."""
+
+    def __init__(self, cfg: StreamConfig, epoch: int = 0) -> None:
+        super().__init__()
+        self.cfg = cfg
+        self.epoch = epoch
+        da = AugmentConfig(strength=cfg.da_strength) if cfg.da_strength > 0 else None
+        self.pair_cfg = PairConfig(gamma=tuple(cfg.gamma), da=da)
+
+    def set_epoch(self, epoch: int) -> None:
+        self.epoch = epoch
+
+    def batches(self, rng: np.random.Generator):
+        cfg = self.cfg
+        src = build_source(cfg.source)
+        bank: list[np.ndarray] = []
+        attempts = 0
+        target = min(cfg.bank_size, len(src))
+        while len(bank) < target:
+            img = src.load(int(rng.integers(0, len(src))) if len(src) > target else len(bank) + attempts)
+            attempts += 0 if img is not None else 1
+            if img is not None:
+                bank.append(img)
+            if attempts > 100:
+                raise DataError(f"more than 100 unreadable images in {cfg.source}; check the folder")
+        refreshing = len(src) > len(bank)
+        produced = 0
+        while True:
+            xs = np.empty((cfg.batch_size, 128, 128, 2 if cfg.grey else 6), np.uint8)
+            hs = np.empty((cfg.batch_size, 3), np.float32)
+            for b in range(cfg.batch_size):
+                p1, p2, h = sample_pair(bank[int(rng.integers(0, len(bank)))], rng, self.pair_cfg)
+                if cfg.grey:
+                    p1, p2 = to_grey(p1), to_grey(p2)
+                xs[b] = stack_pair(p1, p2)
+                hs[b] = h
+                produced += 1
+                if refreshing and produced % cfg.refresh_every == 0:
+                    img = src.load(int(rng.integers(0, len(src))))
+                    if img is not None:
+                        bank[int(rng.integers(0, len(bank)))] = img
+            yield torch.from_numpy(xs).permute(0, 3, 1, 2).contiguous(), torch.from_numpy(hs)
+
+    def __iter__(self):
+        info = get_worker_info()
+        worker = info.id if info is not None else 0
+        rng = np.random.default_rng([self.cfg.seed, self.cfg.rank, worker, self.epoch])
+        return self.batches(rng)

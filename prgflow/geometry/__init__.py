@@ -1,0 +1,26 @@
+"""Warp geometry: families, normalised/pixel coordinates, differentiable warp. Pure, no I/O."""
+
+from prgflow.geometry.coords import (
+    apply_homogeneous,
+    normalised_to_pixel,
+    pixel_to_normalised,
+    warp_normalised_to_pixel,
+    warp_pixel_to_normalised,
+)
+from prgflow.geometry.image_warp import warp_image
+from prgflow.geometry.warps import WARPS, WarpFamily, compose_matrices, get_warp, normalise_matrix, rescale_normalised
+
+__all__ = [
+    "WARPS",
+    "WarpFamily",
+    "apply_homogeneous",
+    "compose_matrices",
+    "get_warp",
+    "normalise_matrix",
+    "normalised_to_pixel",
+    "pixel_to_normalised",
+    "rescale_normalised",
+    "warp_image",
+    "warp_normalised_to_pixel",
+    "warp_pixel_to_normalised",
+]
