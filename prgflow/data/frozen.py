@@ -8,6 +8,12 @@ the same on every machine and any prefix of it is a valid smaller set.  The DA
 set of a gamma shares crops and labels with its clean set (the augmentation
 draws from ``default_rng([seed, gamma_id, i, 1])``): the two differ only by the
 photometric perturbation.
+
+Labels are drawn uniformly in ``+-gamma`` by Latin-hypercube sampling (each
+parameter's range cut into ``n`` equal strata, one label per stratum, strata
+shuffled independently per parameter): still uniform, but the identity
+predictor's median error then sits within a few hundredths of a pixel of its
+expectation instead of +-0.7 px at n = 1000.
 """
 
 from __future__ import annotations
@@ -57,6 +63,15 @@ def parse_set_name(name: str) -> tuple[str, bool]:
     return gamma, kind == "da"
 
 
+def latin_hypercube_labels(gamma: np.ndarray, n: int, rng: np.random.Generator) -> np.ndarray:
+    """``[n, len(gamma)]`` labels, uniform in ``+-gamma``, one per stratum and parameter."""
+    cols = []
+    for g in gamma:
+        z = (rng.permutation(n) + rng.uniform(size=n)) / n
+        cols.append(g * (2 * z - 1))
+    return np.stack(cols, axis=1)
+
+
 @lru_cache(maxsize=16)
 def frozen_set(
     name: str, n: int = DEFAULT_N, source: str = "embedded:test", seed: int = DEFAULT_SEED, da_strength: float = 1.0
@@ -75,11 +90,12 @@ def frozen_set(
         raise DataError(f"no readable image in {source}")
     cfg = PairConfig(gamma=GAMMAS[gamma], da=AugmentConfig(strength=da_strength) if da else None)
     gamma_id = sorted(GAMMAS).index(gamma)
+    labels = latin_hypercube_labels(np.asarray(GAMMAS[gamma]), n, np.random.default_rng([seed, gamma_id]))
     p1s, p2s, hs = [], [], []
     for i in range(n):
         rng = np.random.default_rng([seed, gamma_id, i])
         da_rng = np.random.default_rng([seed, gamma_id, i, 1])
-        p1, p2, h = sample_pair(images[i % len(images)], rng, cfg, da_rng=da_rng)
+        p1, p2, h = sample_pair(images[i % len(images)], rng, cfg, da_rng=da_rng, h=labels[i])
         p1s.append(p1)
         p2s.append(p2)
         hs.append(h)

@@ -83,18 +83,21 @@ def sample_pair(
     rng: np.random.Generator,
     cfg: PairConfig = PairConfig(),
     da_rng: np.random.Generator | None = None,
+    h: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """A random pair from ``image`` (short side >= crop): ``(P1, P2, h)``; DA if configured.
 
     ``da_rng`` (default: ``rng``) draws the augmentation, so that a clean and an
-    augmented set can share crops and labels exactly.
+    augmented set can share crops and labels exactly.  ``h`` (default: uniform
+    in ``+-gamma``) fixes the label.
     """
     cs = cfg.crop_size
     hgt, wid = image.shape[:2]
     if hgt < cs or wid < cs:
         raise InputError(f"image of {wid}x{hgt} px is smaller than the {cs}x{cs} crop; upscale it first")
-    gamma = np.asarray(cfg.gamma)
-    h = rng.uniform(-gamma, gamma)
+    if h is None:
+        gamma = np.asarray(cfg.gamma)
+        h = rng.uniform(-gamma, gamma)
     crop_xy = (int(rng.integers(0, wid - cs + 1)), int(rng.integers(0, hgt - cs + 1)))
     p1, p2 = synthesize_pair(image, h, crop_xy, cfg)
     if cfg.da is not None and cfg.da.strength > 0:
