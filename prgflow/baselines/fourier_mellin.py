@@ -1,0 +1,93 @@
+"""FFT alignment: the Fourier-Mellin method of Reddy & Chatterji (1996).
+
+1. The magnitude of the Fourier transform is translation-invariant, and a zoom
+   ``z`` of the image shrinks it by ``1 / z`` (Reddy & Chatterji Eq. 9-10).
+2. In log-polar coordinates ``(log r, theta)`` of that magnitude a zoom is a
+   shift ``-log z`` along ``log r`` (their Eq. 11); phase correlation (their
+   Eq. 3-4, ``cv2.phaseCorrelate``) finds it with sub-pixel accuracy.  The
+   rotation it finds along ``theta`` is ignored: the model has none.
+3. ``P1`` is zoomed by ``z`` about the patch centre and phase-correlated with
+   ``P2`` for the remaining translation.
+
+The magnitude spectra are high-pass filtered with Reddy & Chatterji's
+``H = (1 - X)(2 - X)``, ``X = cos(pi xi) cos(pi eta)`` (their Sec. IV), which
+suppresses the low-frequency lobe that otherwise dominates the log-polar image.
+
+Convention: shifts and zooms in patch pixels about the patch centre, converted
+to the label by :func:`prgflow.baselines.fit.pixel_model_to_label`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from prgflow.baselines.base import NAN3, Baseline, BaselineCard
+from prgflow.baselines.fit import PATCH_CENTRE, pixel_model_to_label
+
+
+@dataclass(frozen=True)
+class FourierMellinConfig:
+    n_theta: int = 180  # angular samples of the half-plane that matters (spectrum is symmetric)
+    n_rho: int = 128  # log-radius samples
+    min_response: float = 0.02  # phase-correlation peak below this -> no estimate
+
+
+def _highpass(n: int) -> np.ndarray:
+    f = np.linspace(-0.5, 0.5, n, endpoint=False)
+    x = np.outer(np.cos(np.pi * f), np.cos(np.pi * f))
+    return ((1.0 - x) * (2.0 - x)).astype(np.float32)
+
+
+class FourierMellinBaseline(Baseline):
+    card = BaselineCard(
+        "fft",
+        "FFT Aligment",
+        "Fourier-Mellin (Reddy & Chatterji 1996): high-passed |FFT|, cv2.warpPolar(WARP_POLAR_LOG), "
+        "cv2.phaseCorrelate for zoom, then for translation",
+    )
+
+    def __init__(self, cfg: FourierMellinConfig = FourierMellinConfig()) -> None:
+        self.cfg = cfg
+        self._cache: dict[tuple[int, int], tuple[np.ndarray, np.ndarray]] = {}
+
+    def _window_and_filter(self, shape: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
+        if shape not in self._cache:
+            win = cv2.createHanningWindow((shape[1], shape[0]), cv2.CV_32F)
+            self._cache[shape] = (win, _highpass(shape[0])[:, : shape[1]] if shape[0] == shape[1] else None)
+        return self._cache[shape]
+
+    def _log_polar_magnitude(self, g: np.ndarray, win: np.ndarray, hp: np.ndarray) -> np.ndarray:
+        f = np.fft.fftshift(np.abs(np.fft.fft2(g * win))).astype(np.float32) * hp
+        n = g.shape[0]
+        lp = cv2.warpPolar(
+            f,
+            (self.cfg.n_rho, 2 * self.cfg.n_theta),
+            (n / 2.0, n / 2.0),
+            n / 2.0,
+            cv2.WARP_POLAR_LOG | cv2.INTER_LINEAR,
+        )
+        return lp[: self.cfg.n_theta]  # 0..pi: the magnitude of a real image is point-symmetric
+
+    def estimate_grey(self, g1: np.ndarray, g2: np.ndarray) -> np.ndarray:
+        if g1.shape[0] != g1.shape[1]:
+            return NAN3
+        a, b = g1.astype(np.float32), g2.astype(np.float32)
+        win, hp = self._window_and_filter(a.shape)
+        lp1 = self._log_polar_magnitude(a, win, hp)
+        lp2 = self._log_polar_magnitude(b, win, hp)
+        (d_rho, _d_theta), resp = cv2.phaseCorrelate(lp1, lp2)
+        if resp < self.cfg.min_response:
+            return NAN3
+        n = a.shape[0]
+        m = self.cfg.n_rho / np.log(n / 2.0)  # columns per unit of log radius
+        zoom = float(np.exp(-d_rho / m))  # spectrum shrinks by 1/zoom: shift of -log(zoom)
+        c = PATCH_CENTRE
+        zoom_p1 = np.array([[zoom, 0, c - zoom * c], [0, zoom, c - zoom * c]], dtype=np.float64)
+        a_zoomed = cv2.warpAffine(a, zoom_p1, (a.shape[1], a.shape[0]), flags=cv2.INTER_LINEAR)
+        (tx, ty), resp_t = cv2.phaseCorrelate(a_zoomed, b, win)
+        if resp_t < self.cfg.min_response:
+            return NAN3
+        return pixel_model_to_label(zoom - 1.0, np.array([tx, ty]))
