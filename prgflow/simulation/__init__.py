@@ -1,0 +1,1 @@
+"""Flight simulator and flight-log readers/writers (EuRoC/ASL folders, ROS bags)."""
