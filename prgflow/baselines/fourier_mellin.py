@@ -31,7 +31,7 @@ from prgflow.baselines.fit import PATCH_CENTRE, pixel_model_to_label
 @dataclass(frozen=True)
 class FourierMellinConfig:
     n_theta: int = 180  # angular samples of the half-plane that matters (spectrum is symmetric)
-    n_rho: int = 128  # log-radius samples
+    n_rho: int = 256  # log-radius samples
     min_response: float = 0.02  # phase-correlation peak below this -> no estimate
 
 

@@ -51,7 +51,7 @@ def fast_corners(grey: np.ndarray, max_corners: int) -> np.ndarray:
 def harris_corners(grey: np.ndarray, max_corners: int) -> np.ndarray:
     """Harris corners (k = 0.04) via ``cv2.goodFeaturesToTrack(useHarrisDetector=True)``."""
     pts = cv2.goodFeaturesToTrack(
-        grey, maxCorners=max_corners, qualityLevel=0.01, minDistance=4, blockSize=5, useHarrisDetector=True, k=0.04
+        grey, maxCorners=max_corners, qualityLevel=0.001, minDistance=3, blockSize=5, useHarrisDetector=True, k=0.04
     )
     return np.zeros((0, 2), np.float32) if pts is None else pts.reshape(-1, 2).astype(np.float32)
 
