@@ -1,0 +1,87 @@
+"""``prgflow odometry PATH``: visual-inertial odometry on a recorded log (EuRoC/ASL folder or ROS bag).
+
+Loads the log (``prgflow.simulation.open_log``), runs
+``prgflow.odometry.pipeline.run_odometry`` and writes the estimate (and the
+ground truth, when the log has it) as TUM files, plus an optional JSON summary.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+
+import numpy as np
+
+from prgflow.errors import InputError
+from prgflow.flightlog import FlightLog
+from prgflow.io_utils import write_json_atomic
+from prgflow.simulation import BagTopics, open_log
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser(
+        "odometry",
+        help="run the odometry pipeline on a EuRoC/ASL folder or a ROS 1/ROS 2 bag",
+        description="PATH is a EuRoC/ASL folder (mav0/cam0/...), a ROS 1 .bag file or a ROS 2 bag folder. "
+        "Bags need the topic flags; EuRoC folders ignore them.",
+    )
+    p.add_argument("path", metavar="PATH")
+    p.add_argument("--image-topic", default="/camera/image_raw", help="sensor_msgs/Image or CompressedImage topic")
+    p.add_argument("--imu-topic", default="/imu", help="sensor_msgs/Imu topic")
+    p.add_argument("--range-topic", default=None, help="sensor_msgs/Range topic (sonar / single-beam lidar)")
+    p.add_argument("--mag-topic", default=None, help="sensor_msgs/MagneticField topic")
+    p.add_argument("--camera-info-topic", default=None, help="sensor_msgs/CameraInfo topic giving K")
+    p.add_argument("--diag-fov", type=float, default=None, metavar="DEG",
+                   help="diagonal field of view (deg) giving K when a bag has no camera info (paper camera: 22)")
+    p.add_argument("--estimator", default="px4flow", help="flow estimator name (see 'prgflow models')")
+    p.add_argument("--every", type=int, default=4, help="frames between estimator calls (paper: 4)")
+    p.add_argument("--out", default=None, metavar="DIR", help="write DIR/estimate.tum (and DIR/groundtruth.tum)")
+    p.add_argument("--json", default=None, metavar="PATH", help="write a JSON summary")
+    p.set_defaults(func=run)
+
+
+def load_log(args: argparse.Namespace) -> FlightLog:
+    """The log named by ``args`` (EuRoC folders ignore the topic flags)."""
+    if args.diag_fov is not None and args.camera_info_topic:
+        raise InputError("give either --camera-info-topic or --diag-fov, not both")
+    topics = BagTopics(image=args.image_topic, imu=args.imu_topic, range=args.range_topic, mag=args.mag_topic,
+                       camera_info=args.camera_info_topic, diag_fov_deg=args.diag_fov)
+    return open_log(args.path, topics)
+
+
+def _write_tum(path: str, t: np.ndarray, pos: np.ndarray, quat: np.ndarray) -> None:
+    from prgflow.trajectory.tum import Trajectory, write_tum
+
+    write_tum(path, Trajectory(t=t, pos=pos, quat=quat))
+
+
+def run(args: argparse.Namespace) -> int:
+    from prgflow.odometry.flow_estimators import build_flow_estimator
+    from prgflow.odometry.pipeline import PipelineConfig, run_odometry
+
+    log = load_log(args)
+    estimator = build_flow_estimator(args.estimator, log)
+    result = run_odometry(log, estimator, PipelineConfig(every=args.every))
+    summary = {"log": log.name, "path": args.path, "estimator": args.estimator, "every": args.every,
+               "frames": result.frames, "poses": len(result.t), "failed_pairs": int(np.sum(result.failed)),
+               "frames_per_s": result.frames_per_s}
+    if log.gt_t is not None:
+        from prgflow.trajectory.errors import ground_truth_at, trajectory_errors
+
+        gt = ground_truth_at(result.t, log.gt_t, log.gt_pos)
+        ok = np.all(np.isfinite(gt), axis=1) & np.all(np.isfinite(result.pos), axis=1)
+        errors, _al = trajectory_errors(result.pos[ok], gt[ok], "posyaw")
+        summary["errors_posyaw"] = errors.as_dict()
+    if args.out:
+        os.makedirs(args.out, exist_ok=True)
+        _write_tum(os.path.join(args.out, "estimate.tum"), result.t, result.pos, result.quat)
+        if log.gt_t is not None:
+            _write_tum(os.path.join(args.out, "groundtruth.tum"), log.gt_t, log.gt_pos, log.gt_quat)
+    if args.json:
+        write_json_atomic(args.json, summary)
+    line = f"{log.name}: {len(result.t)} poses from {result.frames} frames with {args.estimator}"
+    if "errors_posyaw" in summary:
+        e = summary["errors_posyaw"]
+        line += f"; RMSE {e['rmse_m']:.3f} m over {e['length_m']:.2f} m (position+yaw alignment)"
+    print(line)
+    return 0
