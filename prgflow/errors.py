@@ -27,3 +27,7 @@ class CheckpointError(PRGFlowError):
 
 class RegistryError(PRGFlowError):
     """An unknown name was asked of a registry."""
+
+
+class DeployError(PRGFlowError):
+    """Export, quantisation or a runtime that failed (missing converter, parity lost)."""

@@ -1,0 +1,85 @@
+"""Turn a MODEL argument into a network: pretrained name, checkpoint path, or ``ARCH:SIZE:WARPS``.
+
+``ARCH:SIZE:WARPS`` (e.g. ``resnet:small:Tx2,Sx2``) and registered architecture
+names (``resnet4-t2s2-small``) give *random* weights: fine for speed, meaningless
+for accuracy.  Their zero-initialised last layers (IC-STN identity start) are
+re-drawn from a seeded normal so that the warps between blocks are not the
+identity, which keeps parity checks and quantisation ranges honest.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+
+import torch
+from torch import nn
+
+from prgflow.errors import ConfigError, DeployError, PRGFlowError
+
+
+@dataclass
+class LoadedModel:
+    module: nn.Module  # forward(x [B, 2C, 128, 128] in [0, 1]) -> list of [B, 3]
+    name: str
+    in_channels: int
+    pretrained: bool
+
+
+def randomize_zero_layers(model: nn.Module, seed: int = 0, std: float = 1e-3) -> nn.Module:
+    """Re-draw parameters that are exactly zero (the identity-start heads) from N(0, std)."""
+    gen = torch.Generator().manual_seed(seed)
+    with torch.no_grad():
+        for p in model.parameters():
+            if p.numel() and not p.any():
+                p.copy_(torch.randn(p.shape, generator=gen) * std)
+    return model
+
+
+def random_model(arch: str, size: str, warps: str, seed: int = 0) -> LoadedModel:
+    from prgflow.models import create_model
+
+    model = randomize_zero_layers(create_model(arch, size, warps), seed).eval()
+    spec = getattr(model, "spec", None)
+    name = spec.name if spec is not None else f"{arch}-{warps}-{size}"
+    return LoadedModel(model, name, int(getattr(model, "in_channels", 1)), pretrained=False)
+
+
+def load_model(spec: str, seed: int = 0) -> LoadedModel:
+    """Resolve ``spec`` (see module docstring)."""
+    from prgflow.models import list_models, spec_from_name
+
+    if not os.path.exists(spec) and spec.count(":") == 2:
+        arch, size, warps = spec.split(":")
+        return random_model(arch, size, warps, seed)
+    if spec in list_models():
+        s = spec_from_name(spec)
+        return random_model(s.arch, s.size, s.warps, seed)
+    try:
+        from prgflow.estimator import Estimator
+    except ImportError:
+        raise DeployError(f"{spec!r} is neither ARCH:SIZE:WARPS nor a registered architecture, and pretrained "
+                          "models are not available in this build") from None
+    try:
+        est = Estimator.from_pretrained(spec)
+    except PRGFlowError:
+        raise
+    except Exception as err:  # a foreign loader's failure, reported in our terms
+        raise ConfigError(f"cannot load model {spec!r}: {err}") from None
+    model = getattr(est, "model", None)
+    if not isinstance(model, nn.Module):
+        raise DeployError(f"the estimator for {spec!r} exposes no torch model (.model) to export")
+    model.eval()
+    name = getattr(est, "name", None) or os.path.splitext(os.path.basename(spec))[0]
+    return LoadedModel(model, str(name), int(getattr(model, "in_channels", 1)), pretrained=True)
+
+
+class FinalPrediction(nn.Module):
+    """Wrap a PRGFlow network so that it returns only the last block's ``[B, 3]`` (what deployment needs)."""
+
+    def __init__(self, net: nn.Module) -> None:
+        super().__init__()
+        self.net = net
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.net(x)[-1]

@@ -1,0 +1,112 @@
+"""int8 post-training static quantisation with ONNX Runtime (QDQ or QOperator, per-channel weights).
+
+Calibration pairs come from :class:`prgflow.data.stream.PairStream`, i.e. the
+*training* distribution (gamma1, clean, training split), never from the frozen
+test sets on which the accuracy change is then reported.
+
+Only the convolutions and fully-connected layers are quantised by default: the
+IC-STN glue (3 x 3 warp composition, the sampling grid, GridSample) stays in
+float, because a warp quantised to 1/128 of its range would cost more accuracy
+than it saves time.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+from dataclasses import dataclass
+
+import numpy as np
+
+from prgflow.errors import DeployError, InputError
+from prgflow.io_utils import atomic_path
+
+log = logging.getLogger(__name__)
+
+QUANT_FORMATS = ("qdq", "qoperator")
+ACT_TYPES = ("uint8", "int8")
+CALIBRATIONS = ("minmax", "entropy", "percentile")
+
+
+@dataclass(frozen=True)
+class QuantConfig:
+    quant_format: str = "qdq"
+    per_channel: bool = True
+    activation_type: str = "uint8"  # U8S8 (uint8 activations, int8 weights): the fast pair on x86 VNNI
+    weight_type: str = "int8"
+    calibrate_method: str = "minmax"
+    op_types: tuple[str, ...] = ("Conv", "Gemm")
+    source: str = "embedded:train+procedural"
+    n_pairs: int = 256
+    batch: int = 32
+    seed: int = 7
+
+    def describe(self) -> str:
+        return (f"onnxruntime static int8, {self.quant_format.upper()}, act {self.activation_type}, weights "
+                f"{self.weight_type} per-{'channel' if self.per_channel else 'tensor'}, {self.calibrate_method} "
+                f"calibration on {self.n_pairs} pairs of {self.source}, ops {','.join(self.op_types)}")
+
+
+def calibration_batches(in_channels: int, cfg: QuantConfig) -> list[np.ndarray]:
+    """``ceil(n_pairs / batch)`` float32 batches ``[b, 2C, 128, 128]`` from the training pair stream."""
+    from prgflow.data.stream import PairStream, StreamConfig
+
+    if cfg.n_pairs < 1:
+        raise InputError(f"calibration needs at least one pair, got n_pairs={cfg.n_pairs}")
+    stream = PairStream(StreamConfig(source=cfg.source, grey=in_channels == 1, batch_size=min(cfg.batch, cfg.n_pairs),
+                                     seed=cfg.seed, bank_size=16))
+    out, n = [], 0
+    for x, _ in stream:
+        out.append(x.numpy().astype(np.float32) / 255.0)
+        n += len(x)
+        if n >= cfg.n_pairs:
+            return out
+    raise DeployError("the calibration stream ended early")  # pragma: no cover  (the stream is endless)
+
+
+class PairCalibrationReader:
+    """ONNX Runtime ``CalibrationDataReader`` over pre-cut calibration batches."""
+
+    def __init__(self, input_name: str, batches: list[np.ndarray]) -> None:
+        self.input_name = input_name
+        self.batches = batches
+        self._it = iter(batches)
+
+    def get_next(self) -> dict[str, np.ndarray] | None:
+        x = next(self._it, None)
+        return None if x is None else {self.input_name: x}
+
+    def rewind(self) -> None:
+        self._it = iter(self.batches)
+
+
+def quantize_model(fp32_path: str, in_channels: int, cfg: QuantConfig, out_path: str) -> str:
+    """Quantise the ONNX graph at ``fp32_path``; returns ``out_path``."""
+    import onnxruntime as ort
+    from onnxruntime.quantization import CalibrationMethod, QuantFormat, QuantType, quantize_static
+    from onnxruntime.quantization.shape_inference import quant_pre_process
+
+    for value, allowed, what in ((cfg.quant_format, QUANT_FORMATS, "format"), (cfg.activation_type, ACT_TYPES, "activation type"),
+                                 (cfg.weight_type, ACT_TYPES, "weight type"), (cfg.calibrate_method, CALIBRATIONS, "calibration")):
+        if value not in allowed:
+            raise InputError(f"unknown quantisation {what} {value!r}; use one of {allowed}")
+    if not os.path.exists(fp32_path):
+        raise DeployError(f"no fp32 ONNX graph at {fp32_path}; export it first")
+    qtype = {"uint8": QuantType.QUInt8, "int8": QuantType.QInt8}
+    method = {"minmax": CalibrationMethod.MinMax, "entropy": CalibrationMethod.Entropy, "percentile": CalibrationMethod.Percentile}
+    input_name = ort.InferenceSession(fp32_path, providers=["CPUExecutionProvider"]).get_inputs()[0].name
+    reader = PairCalibrationReader(input_name, calibration_batches(in_channels, cfg))
+    with atomic_path(out_path + ".pre.onnx") as pre, atomic_path(out_path) as tmp:
+        quant_pre_process(fp32_path, pre, skip_symbolic_shape=False)  # shape inference + BN folding, as ORT recommends
+        quantize_static(
+            pre, tmp, reader,
+            quant_format=QuantFormat.QDQ if cfg.quant_format == "qdq" else QuantFormat.QOperator,
+            op_types_to_quantize=list(cfg.op_types), per_channel=cfg.per_channel,
+            activation_type=qtype[cfg.activation_type], weight_type=qtype[cfg.weight_type],
+            calibrate_method=method[cfg.calibrate_method],
+            extra_options={"ActivationSymmetric": cfg.activation_type == "int8", "WeightSymmetric": True},
+        )
+    if os.path.exists(out_path + ".pre.onnx"):
+        os.unlink(out_path + ".pre.onnx")
+    log.info("quantised %s -> %s (%s)", fp32_path, out_path, cfg.describe())
+    return out_path

@@ -1,0 +1,129 @@
+"""TFLite export (optional extra ``tflite``: litert-torch, ai-edge-litert, ai-edge-quantizer).
+
+float32: ``litert_torch.convert`` of the deployment graph (static batch).
+int8: ai-edge-quantizer's static ``a8w8`` recipe (int8 weights and activations,
+calibrated on training pairs).  That recipe keeps float32 *graph inputs and
+outputs* (a QUANTIZE op first, a DEQUANTIZE op last); the Edge TPU compiler
+wants int8 I/O, which :func:`edgetpu.unsupported_ops` reports.
+
+Convention: as :mod:`prgflow.deploy.runtimes` (``x`` float32 ``[B, 2C, 128, 128]``
+in [0, 1] -> ``[B, 3]`` crop-normalised ``[s, tx, ty]``).
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import logging
+import os
+
+import numpy as np
+import torch
+from torch import nn
+
+from prgflow.deploy.onnx_export import deploy_module, example_input
+from prgflow.errors import DeployError
+
+log = logging.getLogger(__name__)
+
+INSTALL_HINT = "install the optional extra: pip install 'prgflow[tflite]' (litert-torch)"
+
+
+def available() -> bool:
+    return all(importlib.util.find_spec(m) is not None for m in ("litert_torch", "ai_edge_litert"))
+
+
+def _require() -> None:
+    if not available():
+        raise DeployError(f"TFLite export needs litert-torch and ai-edge-litert; {INSTALL_HINT}")
+
+
+def convert_tflite(net: nn.Module, path: str, in_channels: int, batch: int = 1, warp: str = "separable") -> str:
+    """float32 ``.tflite`` of the deployment graph with a static batch of ``batch``."""
+    _require()
+    import litert_torch
+
+    module = deploy_module(net, warp)
+    x = example_input(in_channels, batch)
+    try:
+        edge = litert_torch.convert(module, (x,))
+    except Exception as err:  # the converter's own failure, reported in our terms
+        raise DeployError(f"litert-torch could not convert the model: {type(err).__name__}: {err}") from None
+    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+    edge.export(path)
+    with torch.no_grad():
+        ref = module(x).numpy()
+    got = tflite_runner("check", path, threads=1)(x.numpy())
+    err = float(np.abs(got - ref).max())
+    if err > 1e-4:
+        raise DeployError(f"TFLite and PyTorch differ by {err:.2e}; the conversion is wrong")
+    log.info("converted %s (parity %.2e)", path, err)
+    return path
+
+
+def quantize_tflite_int8(fp32_path: str, out_path: str, batches: list[np.ndarray]) -> str:
+    """Static int8 (a8w8) with ai-edge-quantizer, calibrated on ``batches`` (static batch of the fp32 file)."""
+    _require()
+    from ai_edge_litert.interpreter import Interpreter
+    from ai_edge_quantizer import quantizer, recipe
+
+    interp = Interpreter(fp32_path)
+    sig = interp.get_signature_list()
+    key = next(iter(sig))
+    input_name = sig[key]["inputs"][0]
+    b = int(interp.get_input_details()[0]["shape"][0])
+    samples = [{input_name: x[i:i + b]} for x in batches for i in range(0, len(x) - b + 1, b)]
+    q = quantizer.Quantizer(fp32_path)
+    q.load_quantization_recipe(recipe.static_wi8_ai8())
+    result = q.quantize(q.calibrate({key: samples}))
+    result.export_model(out_path, overwrite=True)
+    return out_path
+
+
+def tflite_runner(name: str, path: str, threads: int):
+    """A :class:`~prgflow.deploy.runtimes.Runner` over the LiteRT interpreter (loops over its static batch)."""
+    _require()
+    from ai_edge_litert.interpreter import Interpreter
+
+    from prgflow.deploy.runtimes import Runner
+
+    interp = Interpreter(path, num_threads=threads)
+    interp.allocate_tensors()
+    inp, out = interp.get_input_details()[0], interp.get_output_details()[0]
+    b = int(inp["shape"][0])
+
+    def run(x: np.ndarray) -> np.ndarray:
+        outs = []
+        for i in range(0, len(x), b):
+            chunk = x[i:i + b]
+            n = len(chunk)
+            if n < b:  # pad the last chunk to the static batch
+                chunk = np.concatenate([chunk, np.zeros((b - n, *chunk.shape[1:]), chunk.dtype)])
+            interp.set_tensor(inp["index"], _to_input(chunk, inp))
+            interp.invoke()
+            outs.append(_from_output(interp.get_tensor(out["index"]), out)[:n])
+        return np.concatenate(outs).astype(np.float64)
+
+    return Runner(name, run, path, f"ai-edge-litert interpreter, static batch {b}")
+
+
+def _to_input(x: np.ndarray, detail: dict) -> np.ndarray:
+    if detail["dtype"] == np.float32:
+        return x
+    scale, zero = detail["quantization"]
+    info = np.iinfo(detail["dtype"])
+    return np.clip(np.round(x / scale + zero), info.min, info.max).astype(detail["dtype"])
+
+
+def _from_output(y: np.ndarray, detail: dict) -> np.ndarray:
+    if detail["dtype"] == np.float32:
+        return y
+    scale, zero = detail["quantization"]
+    return (y.astype(np.float64) - zero) * scale
+
+
+def tflite_ops(path: str) -> list[str]:
+    """Builtin operator names of a ``.tflite`` file."""
+    _require()
+    from ai_edge_litert.interpreter import Interpreter
+
+    return sorted({d["op_name"] for d in Interpreter(path)._get_ops_details()})
