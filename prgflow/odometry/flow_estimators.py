@@ -1,0 +1,110 @@
+"""One interface for every flow estimator the odometry can run: the deep
+network, any classical baseline, the PX4Flow block matcher, the ground-truth oracle.
+
+Convention: an estimator gets :class:`PatchPair` objects (two patches cut by
+:mod:`prgflow.odometry.derotate`, plus where they came from) and returns
+``[N, 3]`` label warps ``h = [s, tx, ty]`` (``x2 = (1 + s) x1 + 150 t`` patch
+px about the patch centre; NaN rows = no estimate).  Names resolve in this
+order: the registry below (``px4flow``, ``oracle``), a classical baseline
+(:func:`prgflow.baselines.get_baseline`), a pretrained network
+(``Estimator.from_pretrained``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable, Protocol
+
+import numpy as np
+
+from prgflow.errors import PRGFlowError, RegistryError
+from prgflow.flightlog import FlightLog
+from prgflow.odometry.derotate import PatchGeometry
+from prgflow.odometry.px4flow import PX4FlowMatcher
+from prgflow.registry import Registry
+
+DEFAULT_ESTIMATOR = "resnet4-t2s2-large"
+
+
+@dataclass
+class PatchPair:
+    p1: np.ndarray  # [side, side] uint8: frame i0, de-rotated into frame i1's orientation
+    p2: np.ndarray  # [side, side] uint8: frame i1
+    i0: int
+    i1: int
+    frame0_from_patch1: np.ndarray  # [3, 3] patch-1 px -> frame-i0 px
+    frame1_from_patch2: np.ndarray  # [3, 3] patch-2 px -> frame-i1 px
+    geometry: PatchGeometry
+
+
+class FlowEstimator(Protocol):
+    name: str
+
+    def estimate_pairs(self, pairs: list[PatchPair]) -> np.ndarray: ...
+
+
+class PatchEstimator:
+    """Adapts anything with ``estimate(p1, p2) -> [3]`` (or batched ``[N, 3]``)."""
+
+    def __init__(self, inner: object, name: str, batched: bool) -> None:
+        self.inner = inner
+        self.name = name
+        self.batched = batched
+
+    def estimate_pairs(self, pairs: list[PatchPair]) -> np.ndarray:
+        if self.batched:
+            p1 = np.stack([p.p1 for p in pairs])[..., None]
+            p2 = np.stack([p.p2 for p in pairs])[..., None]
+            return np.asarray(self.inner.estimate(p1, p2), float).reshape(len(pairs), 3)
+        return np.stack([np.asarray(self.inner.estimate(p.p1, p.p2), float).reshape(3) for p in pairs])
+
+
+def _oracle(log: FlightLog) -> FlowEstimator:
+    from prgflow.odometry.oracle import GroundTruthOracle
+
+    return GroundTruthOracle(log)
+
+
+FLOW_ESTIMATORS: Registry[Callable[[FlightLog], FlowEstimator]] = Registry("flow estimator")
+FLOW_ESTIMATORS.add("px4flow", lambda log: PatchEstimator(PX4FlowMatcher(), "px4flow", batched=False))
+FLOW_ESTIMATORS.add("oracle", _oracle)
+
+
+def _baseline_names() -> list[str]:
+    try:
+        from prgflow.baselines import list_baselines
+    except ImportError:
+        return []
+    return list_baselines()
+
+
+def _pretrained_names() -> list[str]:
+    try:
+        from prgflow.estimator import Estimator
+    except ImportError:
+        return []
+    return list(Estimator.list_pretrained())
+
+
+def available_estimators() -> dict[str, list[str]]:
+    return {"odometry": FLOW_ESTIMATORS.names(), "classical": _baseline_names(), "pretrained": _pretrained_names()}
+
+
+def build_flow_estimator(name: str, log: FlightLog | None = None) -> FlowEstimator:
+    """The estimator called ``name``; the error lists every available name."""
+    if name in FLOW_ESTIMATORS:
+        return FLOW_ESTIMATORS.get(name)(log)
+    if name in _baseline_names():
+        from prgflow.baselines import get_baseline
+
+        return PatchEstimator(get_baseline(name), name, batched=False)
+    if name in _pretrained_names() or name.endswith((".safetensors", ".pt")):
+        from prgflow.estimator import Estimator
+
+        try:
+            return PatchEstimator(Estimator.from_pretrained(name), name, batched=True)
+        except PRGFlowError:
+            raise
+    avail = available_estimators()
+    listing = "; ".join(f"{k}: {', '.join(v) if v else '(none installed)'}" for k, v in avail.items())
+    raise RegistryError(f"no flow estimator {name!r} is installed; available -> {listing}")

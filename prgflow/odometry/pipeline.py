@@ -1,0 +1,221 @@
+"""The odometry pipeline: FlightLog -> attitude -> de-rotated patches -> flow
+estimator every ``every`` frames -> metric displacement -> dead-reckoning.
+
+PRGFlow Sec. V: "attitude from a Madgwick filter ... is used to remove rotation
+between consecutive frames", "pixel velocities ... scaled ... using the focal
+length and the depth (adjusted altitude)", "dead-reckoning on the velocities".
+
+Convention: see :mod:`prgflow.flightlog` (world z up, ``W_q_B``, OpenCV
+camera, range along body -z).  The estimated trajectory starts at
+``(0, 0, h0)`` (``h0`` the first gated body height) in the filter's world
+frame, whose yaw differs from the log's by a constant: evaluate with
+position + yaw alignment.  Frame pairs are ``(0, n), (n, 2n), ...``, so every
+used frame is loaded and downscaled once.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from prgflow.errors import ConfigError, InputError
+from prgflow.flightlog import FlightLog
+from prgflow.odometry.altimeter import AltimeterConfig, altitude_at
+from prgflow.odometry.deadreckon import body_displacements, hold_failures, integrate
+from prgflow.odometry.derotate import (
+    PatchGeometry,
+    camera_rotation,
+    derotated_patch_maps,
+    extract_patch,
+    pyramid,
+    relative_rotation,
+)
+from prgflow.odometry.flow_estimators import FlowEstimator, PatchPair
+from prgflow.odometry.madgwick import MadgwickConfig, madgwick_batch
+from prgflow.odometry.quaternion import matrix_to_quat, quat_slerp, quat_to_matrix
+from prgflow.odometry.refine import gravity_only_accel, linear_acceleration, rederotate_warps
+from prgflow.odometry.velocity import depth_along_axis, displacement_from_warp
+
+log_ = logging.getLogger(__name__)
+
+Z_SOURCES = ("flow", "altimeter")
+
+
+@dataclass(frozen=True)
+class PipelineConfig:
+    every: int = 4  # frames between network calls (paper: four)
+    geometry: PatchGeometry = field(default_factory=PatchGeometry)
+    madgwick: MadgwickConfig = field(default_factory=MadgwickConfig)
+    altimeter: AltimeterConfig = field(default_factory=AltimeterConfig)
+    derotate: bool = True
+    z_source: str = "flow"  # "flow": integrate the zoom (paper); "altimeter": body height from the gated range
+    batch: int = 1  # pairs per estimator call (1 = streaming, what a drone does)
+    refine_passes: int = 2  # attitude passes with the flow's linear acceleration removed (refine.py); 0 = plain Madgwick
+
+    def __post_init__(self) -> None:
+        if self.every < 1:
+            raise ConfigError(f"every must be >= 1 frame, got {self.every}")
+        if self.batch < 1:
+            raise ConfigError(f"batch must be >= 1, got {self.batch}")
+        if self.z_source not in Z_SOURCES:
+            raise ConfigError(f"z_source must be one of {Z_SOURCES}, got {self.z_source!r}")
+
+
+@dataclass
+class OdometryResult:
+    t: np.ndarray  # [N] s, times of the used frames
+    pos: np.ndarray  # [N, 3] estimated body positions (filter world frame)
+    quat: np.ndarray  # [N, 4] W_q_B from the attitude filter
+    vel: np.ndarray  # [N - 1, 3] world velocity over each pair, m/s
+    warps: np.ndarray  # [N - 1, 3] estimator outputs (label units), NaN = no estimate
+    depth: np.ndarray  # [N - 1] depth along the optical axis at each pair's second frame, m
+    altitude_known: np.ndarray  # [N - 1] bool: depth from the gated altimeter (else propagated by the zoom)
+    failed: np.ndarray  # [N - 1] bool: estimator gave no estimate (velocity held)
+    frames: int  # input frames covered
+    seconds: dict[str, float]  # wall time per stage ("attitude", "patches", "estimator", "rest", "load")
+
+    @property
+    def processing_s(self) -> float:
+        return sum(v for k, v in self.seconds.items() if k != "load")
+
+    @property
+    def frames_per_s(self) -> float:
+        """Input frames processed per second of pipeline time (frame loading/rendering excluded)."""
+        return self.frames / self.processing_s if self.processing_s > 0 else float("inf")
+
+
+def run_odometry(log: FlightLog, estimator: FlowEstimator, config: PipelineConfig = PipelineConfig()) -> OdometryResult:
+    log.validate()
+    if log.range_t.size == 0:
+        raise InputError(f"{log.name}: the odometry needs a range sensor (sonar) to scale the flow; the log has none")
+    sec = {"attitude": 0.0, "patches": 0.0, "estimator": 0.0, "rest": 0.0, "load": 0.0}
+    idx = np.arange(0, len(log), config.every)
+    if len(idx) < 2:
+        raise InputError(f"{log.name}: {len(log)} frames give no pair with every={config.every}")
+    t_f = log.cam_t[idx]
+
+    t0 = time.perf_counter()
+    q_imu = madgwick_batch(log.imu_t, log.gyro, log.accel, log.mag, config.madgwick)
+    W_R_B, W_R_C = _attitude_at(t_f, log, q_imu)
+    sec["attitude"] += time.perf_counter() - t0
+
+    R_rel0 = _relative_rotations(W_R_C, config.derotate)
+    warps0 = _estimate_warps(log, estimator, idx, R_rel0, config, sec)
+
+    t0 = time.perf_counter()
+    rng, known = altitude_at(t_f, log.range_t, log.range_m, config.altimeter)
+    if not known.any():
+        raise InputError(f"{log.name}: no valid altimeter reading at any frame; check the range sensor (gating: {config.altimeter})")
+    warps = warps0
+    track = _dead_reckon(log, t_f, warps, W_R_B, W_R_C, rng, known, config)
+    sec["rest"] += time.perf_counter() - t0
+    for _ in range(config.refine_passes):
+        t0 = time.perf_counter()
+        t_mid = 0.5 * (t_f[1:] + t_f[:-1])
+        a_W = linear_acceleration(t_mid, track[1], log.imu_t)
+        accel = gravity_only_accel(log.accel, quat_to_matrix(q_imu), a_W)
+        q_imu = madgwick_batch(log.imu_t, log.gyro, accel, log.mag, config.madgwick)
+        W_R_B, W_R_C = _attitude_at(t_f, log, q_imu)
+        sec["attitude"] += time.perf_counter() - t0
+        t0 = time.perf_counter()
+        if config.derotate:
+            warps = rederotate_warps(warps0, np.asarray(log.K, float), config.geometry, R_rel0, _relative_rotations(W_R_C, True))
+        track = _dead_reckon(log, t_f, warps, W_R_B, W_R_C, rng, known, config)
+        sec["rest"] += time.perf_counter() - t0
+    pos, vel, depth, failed = track
+    n_fail = int(failed.sum())
+    if n_fail:
+        log_.warning("%s: %s gave no estimate for %d of %d pairs (velocity held)", log.name, estimator.name, n_fail, len(failed))
+    return OdometryResult(
+        t=t_f, pos=pos, quat=matrix_to_quat(W_R_B), vel=vel, warps=warps, depth=depth[1:],
+        altitude_known=known[1:], failed=failed, frames=int(idx[-1]) + 1, seconds=sec,
+    )
+
+
+def _attitude_at(t_f: np.ndarray, log: FlightLog, q_imu: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    W_R_B = quat_to_matrix(quat_slerp(t_f, log.imu_t, q_imu))
+    return W_R_B, camera_rotation(W_R_B, log.B_T_C)
+
+
+def _relative_rotations(W_R_C: np.ndarray, derotate: bool) -> np.ndarray:
+    if not derotate:
+        return np.tile(np.eye(3), (len(W_R_C) - 1, 1, 1))
+    return relative_rotation(W_R_C[:-1], W_R_C[1:])
+
+
+def _estimate_warps(
+    log: FlightLog, estimator: FlowEstimator, idx: np.ndarray, R_rel: np.ndarray, config: PipelineConfig, sec: dict
+) -> np.ndarray:
+    """Cut the de-rotated patch pairs frame by frame and run the estimator on them (streamed in ``batch``es)."""
+    K = np.asarray(log.K, float)
+    geom = config.geometry
+    warps = np.full((len(idx) - 1, 3), np.nan)
+    pending: list[PatchPair] = []
+    start = 0
+
+    def flush() -> None:
+        nonlocal start
+        t = time.perf_counter()
+        warps[start : start + len(pending)] = estimator.estimate_pairs(pending)
+        sec["estimator"] += time.perf_counter() - t
+        start += len(pending)
+        pending.clear()
+
+    def load(i: int) -> np.ndarray:
+        t = time.perf_counter()
+        frame = log.load_frame(int(i))
+        sec["load"] += time.perf_counter() - t
+        return frame
+
+    frame = load(idx[0])
+    t = time.perf_counter()
+    level_prev = pyramid(frame, geom.levels)
+    sec["patches"] += time.perf_counter() - t
+    for j in range(len(idx) - 1):
+        frame = load(idx[j + 1])
+        t = time.perf_counter()
+        level_next = pyramid(frame, geom.levels)
+        M1, M2 = derotated_patch_maps(K, R_rel[j], geom)
+        p1, p2 = extract_patch(level_prev, M1, geom), extract_patch(level_next, M2, geom)
+        pending.append(PatchPair(p1, p2, int(idx[j]), int(idx[j + 1]), M1, M2, geom))
+        level_prev = level_next
+        sec["patches"] += time.perf_counter() - t
+        if len(pending) == config.batch:
+            flush()
+    if pending:
+        flush()
+    return warps
+
+
+def _dead_reckon(
+    log: FlightLog, t_f: np.ndarray, warps: np.ndarray, W_R_B: np.ndarray, W_R_C: np.ndarray,
+    rng: np.ndarray, known: np.ndarray, config: PipelineConfig,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Warps -> ``(positions [N, 3], velocities [N-1, 3], depths [N], failed [N-1])``."""
+    B_t_C = np.asarray(log.B_T_C, float)[:3, 3]
+    z_meas = np.full(len(t_f), np.nan)
+    z_meas[known] = depth_along_axis(rng[known], W_R_B[known], W_R_C[known], B_t_C)
+    depth = _depths(z_meas, warps[:, 0])
+    d_C = displacement_from_warp(warps, np.asarray(log.K, float), depth[1:], config.geometry.downscale)
+    dt = np.diff(t_f)
+    d_B, failed = hold_failures(body_displacements(d_C, W_R_C[1:], W_R_B[:-1], W_R_B[1:], B_t_C), dt)
+    first = int(np.argmax(known))
+    pos = integrate(d_B, np.array([0.0, 0.0, rng[first] * W_R_B[first, 2, 2]]))
+    if config.z_source == "altimeter":
+        pos[known, 2] = rng[known] * W_R_B[known, 2, 2]
+    return pos, d_B / dt[:, None], depth, failed
+
+
+def _depths(measured: np.ndarray, zoom: np.ndarray) -> np.ndarray:
+    """Measured depths where known; elsewhere propagated by the estimated zoom, ``Z1 = Z0 / (1 + s)``."""
+    depth = measured.copy()
+    first = int(np.argmax(np.isfinite(measured)))
+    depth[:first] = measured[first]  # before the first reading: assume it held
+    for k in range(first + 1, len(depth)):
+        if not np.isfinite(depth[k]):
+            s = zoom[k - 1]
+            depth[k] = depth[k - 1] / (1 + s) if np.isfinite(s) and s > -0.5 else depth[k - 1]
+    return depth
