@@ -59,6 +59,13 @@ def _finite_mean(x: np.ndarray) -> float:
     return float(f.mean()) if f.size else float("nan")
 
 
+def _percentile(x: np.ndarray, q: float) -> float:
+    # np.percentile interpolates inf - inf = NaN next to a failure; the percentile is then +inf
+    with np.errstate(invalid="ignore"):
+        p = float(np.percentile(x, q))
+    return float("inf") if np.isnan(p) and np.isinf(x).any() else p
+
+
 def summarize(pred: np.ndarray, truth: np.ndarray, threshold_px: float = FAILURE_THRESHOLD_PX) -> ErrorSummary:
     """Medians (the paper's numbers), means (over pairs with an estimate), p90, failure rate."""
     e_s, e_t = pair_errors(pred, truth)
@@ -71,8 +78,8 @@ def summarize(pred: np.ndarray, truth: np.ndarray, threshold_px: float = FAILURE
         e_trans_true_px=float(np.median(e_t) * TRUE_TRANS_PX / TRANS_PX),
         e_scale_mean=_finite_mean(e_s),
         e_trans_mean=_finite_mean(e_t),
-        e_scale_p90=float(np.percentile(e_s, 90)),
-        e_trans_p90=float(np.percentile(e_t, 90)),
+        e_scale_p90=_percentile(e_s, 90),
+        e_trans_p90=_percentile(e_t, 90),
         failure_rate=float(np.mean((e_s + e_t) > threshold_px)),
         failure_threshold_px=threshold_px,
         no_estimate_rate=float(no_est.mean()),

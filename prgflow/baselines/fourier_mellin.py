@@ -7,7 +7,8 @@
    Eq. 3-4, ``cv2.phaseCorrelate``) finds it with sub-pixel accuracy.  The
    rotation it finds along ``theta`` is ignored: the model has none.
 3. ``P1`` is zoomed by ``z`` about the patch centre and phase-correlated with
-   ``P2`` for the remaining translation.
+   ``P2`` for the remaining translation.  (Not in the paper: step 2 is run once
+   more on the zoomed ``P1`` to pick up the residual zoom.)
 
 The magnitude spectra are high-pass filtered with Reddy & Chatterji's
 ``H = (1 - X)(2 - X)``, ``X = cos(pi xi) cos(pi eta)`` (their Sec. IV), which
@@ -33,6 +34,8 @@ class FourierMellinConfig:
     n_theta: int = 180  # angular samples of the half-plane that matters (spectrum is symmetric)
     n_rho: int = 256  # log-radius samples
     min_response: float = 0.02  # phase-correlation peak below this -> no estimate
+    min_std: float = 1.0  # grey levels; a flatter patch has no spectrum to align
+    refinements: int = 1  # re-run step 2 on zoomed P1 vs P2 for the residual zoom
 
 
 def _highpass(n: int) -> np.ndarray:
@@ -71,22 +74,29 @@ class FourierMellinBaseline(Baseline):
         )
         return lp[: self.cfg.n_theta]  # 0..pi: the magnitude of a real image is point-symmetric
 
+    @staticmethod
+    def _zoom(a: np.ndarray, zoom: float) -> np.ndarray:
+        c = PATCH_CENTRE
+        m = np.array([[zoom, 0, c - zoom * c], [0, zoom, c - zoom * c]], dtype=np.float64)
+        return cv2.warpAffine(a, m, (a.shape[1], a.shape[0]), flags=cv2.INTER_LINEAR)
+
     def estimate_grey(self, g1: np.ndarray, g2: np.ndarray) -> np.ndarray:
         if g1.shape[0] != g1.shape[1]:
             return NAN3
         a, b = g1.astype(np.float32), g2.astype(np.float32)
-        win, hp = self._window_and_filter(a.shape)
-        lp1 = self._log_polar_magnitude(a, win, hp)
-        lp2 = self._log_polar_magnitude(b, win, hp)
-        (d_rho, _d_theta), resp = cv2.phaseCorrelate(lp1, lp2)
-        if resp < self.cfg.min_response:
+        if a.std() < self.cfg.min_std or b.std() < self.cfg.min_std:
             return NAN3
-        n = a.shape[0]
-        m = self.cfg.n_rho / np.log(n / 2.0)  # columns per unit of log radius
-        zoom = float(np.exp(-d_rho / m))  # spectrum shrinks by 1/zoom: shift of -log(zoom)
-        c = PATCH_CENTRE
-        zoom_p1 = np.array([[zoom, 0, c - zoom * c], [0, zoom, c - zoom * c]], dtype=np.float64)
-        a_zoomed = cv2.warpAffine(a, zoom_p1, (a.shape[1], a.shape[0]), flags=cv2.INTER_LINEAR)
+        win, hp = self._window_and_filter(a.shape)
+        lp2 = self._log_polar_magnitude(b, win, hp)
+        m = self.cfg.n_rho / np.log(a.shape[0] / 2.0)  # columns per unit of log radius
+        zoom, a_zoomed = 1.0, a
+        for _ in range(1 + self.cfg.refinements):
+            lp1 = self._log_polar_magnitude(a_zoomed, win, hp)
+            (d_rho, _d_theta), resp = cv2.phaseCorrelate(lp1, lp2)
+            if resp < self.cfg.min_response:
+                return NAN3
+            zoom *= float(np.exp(-d_rho / m))  # spectrum shrinks by 1/zoom: shift of -log(zoom)
+            a_zoomed = self._zoom(a, zoom)
         (tx, ty), resp_t = cv2.phaseCorrelate(a_zoomed, b, win)
         if resp_t < self.cfg.min_response:
             return NAN3
