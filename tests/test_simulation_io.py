@@ -237,3 +237,22 @@ def test_cli_simulate_writes_the_simulated_flight(tmp_path, capsys):
     assert_same_log(simulate_flight("line", seed=3, duration=0.1), back)
     assert main(["simulate", "--trajectory", "line", "--duration", "99", "--out", out]) == 2
     assert "duration must lie in" in capsys.readouterr().err
+
+
+def test_cli_odometry_reads_the_folder_and_writes_tum(tmp_path, capsys):
+    pytest.importorskip("prgflow.odometry.pipeline")
+    from prgflow.trajectory.tum import read_tum
+
+    out = str(tmp_path / "sim")
+    assert main(["simulate", "--trajectory", "line", "--duration", "2.5", "--out", out]) == 0
+    js = str(tmp_path / "odo.json")
+    assert main(["odometry", out, "--estimator", "oracle", "--out", str(tmp_path / "odo"), "--json", js]) == 0
+    est = read_tum(str(tmp_path / "odo" / "estimate.tum"))
+    gt = read_tum(str(tmp_path / "odo" / "groundtruth.tum"))
+    assert len(est.t) == 226 // 4 + 1 and len(gt.t) == 251  # a pose every fourth frame; truth at 100 Hz
+    import json
+
+    summary = json.load(open(js))
+    assert summary["errors_posyaw"]["length_m"] > 0.05 and summary["errors_posyaw"]["rmse_m"] < 0.02
+    assert main(["odometry", str(tmp_path / "missing")]) == 2
+    assert "not found" in capsys.readouterr().err
