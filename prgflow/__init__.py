@@ -9,4 +9,13 @@ The package reads like the paper: ``geometry`` (warps), ``data`` (pairs),
 from prgflow.errors import PRGFlowError
 
 __version__ = "0.1.0"
-__all__ = ["PRGFlowError", "__version__"]
+__all__ = ["Estimator", "PRGFlowError", "__version__"]
+
+
+def __getattr__(name: str):
+    # lazy, so that `import prgflow.geometry` does not pull in torch models
+    if name == "Estimator":
+        from prgflow.estimator import Estimator
+
+        return Estimator
+    raise AttributeError(name)

@@ -10,6 +10,7 @@ Spec strings (``build_source``)::
 
     embedded:train | embedded:test | embedded:all
     procedural[:N]                      N virtual images (default 100000)
+    procedural-val[:N]                  a disjoint seed range, for validation
     folder:PATH                         every image below PATH, recursively
     coco:PATH[:SPLIT]                   PATH holds train2014/ val2014/ test2014/
     A+B                                 mixture, images drawn from A and B alike
@@ -161,6 +162,9 @@ def embedded_source(split: str = "train", min_side: int = 300) -> FileListSource
     return FileListSource(name=f"embedded:{split}", paths=paths, min_side=min_side)
 
 
+VALIDATION_SEED = 900_000_001  # procedural validation images never overlap training seeds (1_000_003 + i)
+
+
 @dataclass
 class ProceduralSource:
     """``count`` virtual procedural images; image ``i`` is ``procedural_image(seed + i)``."""
@@ -209,6 +213,8 @@ def build_source(spec: str, min_side: int = 300):
         return embedded_source(rest or "train", min_side)
     if kind == "procedural":
         return ProceduralSource(count=int(rest) if rest else 100_000)
+    if kind == "procedural-val":
+        return ProceduralSource(count=int(rest) if rest else 10_000, seed=VALIDATION_SEED, name="procedural-val")
     if kind == "folder":
         return folder_source(rest, min_side)
     if kind == "coco":

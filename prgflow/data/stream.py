@@ -84,3 +84,54 @@ class PairStream(IterableDataset):
         worker = info.id if info is not None else 0
         rng = np.random.default_rng([self.cfg.seed, self.cfg.rank, worker, self.epoch])
         return self.batches(rng)
+
+
+class StepBatches(torch.utils.data.Dataset):
+    """Map-style: item ``step`` is the training batch of that step, a pure function
+    of ``(seed, rank, step)``; resuming at step N therefore replays exactly.
+
+    The image bank is rebuilt every ``bank_period`` steps from a generator seeded
+    by ``(seed, rank, step // bank_period)``: a worker that jumps to any step
+    rebuilds the same bank.
+    """
+
+    def __init__(self, cfg: StreamConfig, bank_period: int = 250) -> None:
+        self.cfg = cfg
+        self.bank_period = bank_period
+        da = AugmentConfig(strength=cfg.da_strength) if cfg.da_strength > 0 else None
+        self.pair_cfg = PairConfig(gamma=tuple(cfg.gamma), da=da)
+        self._src = None
+        self._bank_id = -1
+        self._bank: list[np.ndarray] = []
+
+    def __len__(self) -> int:
+        return 2**31 - 1
+
+    def _ensure_bank(self, step: int) -> None:
+        bank_id = step // self.bank_period
+        if bank_id == self._bank_id:
+            return
+        if self._src is None:
+            self._src = build_source(self.cfg.source)
+        src = self._src
+        rng = np.random.default_rng([self.cfg.seed, self.cfg.rank, bank_id, 7])
+        n = min(self.cfg.bank_size, len(src))
+        idx = np.arange(len(src)) if n == len(src) else rng.choice(len(src), size=n, replace=False)
+        bank = [img for img in (src.load(int(i)) for i in idx) if img is not None]
+        if not bank:
+            raise DataError(f"no readable image in {self.cfg.source}")
+        self._bank, self._bank_id = bank, bank_id
+
+    def __getitem__(self, step: int) -> tuple[torch.Tensor, torch.Tensor]:
+        self._ensure_bank(step)
+        cfg = self.cfg
+        rng = np.random.default_rng([cfg.seed, cfg.rank, step])
+        xs = np.empty((cfg.batch_size, 128, 128, 2 if cfg.grey else 6), np.uint8)
+        hs = np.empty((cfg.batch_size, 3), np.float32)
+        for b in range(cfg.batch_size):
+            p1, p2, h = sample_pair(self._bank[int(rng.integers(0, len(self._bank)))], rng, self.pair_cfg)
+            if cfg.grey:
+                p1, p2 = to_grey(p1), to_grey(p2)
+            xs[b] = stack_pair(p1, p2)
+            hs[b] = h
+        return torch.from_numpy(xs).permute(0, 3, 1, 2).contiguous(), torch.from_numpy(hs)

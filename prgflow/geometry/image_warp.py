@@ -22,10 +22,35 @@ def _base_grid(height: int, width: int, dtype: torch.dtype, device: torch.device
     return torch.stack([uu, vv, torch.ones_like(uu)], dim=-1)  # [H, W, 3]
 
 
-def sample_grid(dst_norm_trans_src_norm: torch.Tensor, height: int, width: int) -> torch.Tensor:
-    """The ``grid_sample`` grid for a batch of warps ``[B, 3, 3]``: ``H^-1 x``."""
+def invert_affine(mat: torch.Tensor) -> torch.Tensor:
+    """Closed-form inverse of ``[B, 3, 3]`` affine warps (last row 0, 0, 1).
+
+    Export-friendly (ONNX has no matrix inverse): ``[A t; 0 1]^-1 = [A^-1, -A^-1 t; 0 1]``.
+    """
+    a, b, c, d = mat[:, 0, 0], mat[:, 0, 1], mat[:, 1, 0], mat[:, 1, 1]
+    det = a * d - b * c
+    i00, i01, i10, i11 = d / det, -b / det, -c / det, a / det
+    tx, ty = mat[:, 0, 2], mat[:, 1, 2]
+    row0 = torch.stack([i00, i01, -(i00 * tx + i01 * ty)], dim=-1)
+    row1 = torch.stack([i10, i11, -(i10 * tx + i11 * ty)], dim=-1)
+    row2 = torch.zeros_like(row0)
+    row2[:, 2] = 1
+    return torch.stack([row0, row1, row2], dim=1)
+
+
+def sample_grid(
+    dst_norm_trans_src_norm: torch.Tensor, height: int, width: int, affine: bool = False
+) -> torch.Tensor:
+    """The ``grid_sample`` grid for a batch of warps ``[B, 3, 3]``: ``H^-1 x``.
+
+    ``affine=True`` promises the warps are affine and uses the closed-form inverse.
+    """
     if dst_norm_trans_src_norm.ndim != 3 or tuple(dst_norm_trans_src_norm.shape[1:]) != (3, 3):
         raise InputError(f"expected warps of shape [B, 3, 3], got {tuple(dst_norm_trans_src_norm.shape)}")
+    if affine:
+        inv = invert_affine(dst_norm_trans_src_norm)
+        base = _base_grid(height, width, inv.dtype, inv.device)
+        return torch.einsum("bij,hwj->bhwi", inv[:, :2], base)
     inv = torch.linalg.inv(dst_norm_trans_src_norm)
     base = _base_grid(height, width, inv.dtype, inv.device)  # [H, W, 3]
     src = torch.einsum("bij,hwj->bhwi", inv, base)
@@ -33,7 +58,7 @@ def sample_grid(dst_norm_trans_src_norm: torch.Tensor, height: int, width: int) 
 
 
 def warp_image(
-    image: torch.Tensor, dst_norm_trans_src_norm: torch.Tensor, mode: str = "bilinear"
+    image: torch.Tensor, dst_norm_trans_src_norm: torch.Tensor, mode: str = "bilinear", affine: bool = False
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """Warp ``[B, C, H, W]`` images by ``[B, 3, 3]`` normalised warps.
 
@@ -45,7 +70,7 @@ def warp_image(
     b, _, h, w = image.shape
     if dst_norm_trans_src_norm.shape[0] != b:
         raise InputError(f"{b} images but {dst_norm_trans_src_norm.shape[0]} warps")
-    grid = sample_grid(dst_norm_trans_src_norm.to(image.dtype), h, w)
+    grid = sample_grid(dst_norm_trans_src_norm.to(image.dtype), h, w, affine=affine)
     warped = F.grid_sample(image, grid, mode=mode, padding_mode="zeros", align_corners=False)
     inside = (grid.abs() <= 1).all(dim=-1, keepdim=True).permute(0, 3, 1, 2).to(image.dtype)
     return warped, inside

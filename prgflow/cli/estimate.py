@@ -1,0 +1,37 @@
+"""``prgflow estimate IMG1 IMG2``: the pseudo-similarity between two images."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+from prgflow.estimation_images import FIT_MODES, estimate_images
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "estimate",
+        help="estimate s, tx, ty between two images",
+        description="Estimate the pseudo-similarity (zoom s, shift tx, ty) that maps IMG1 onto IMG2. "
+        "Images larger than 128 x 128 are reduced to the network's patch: --fit crop takes the centre "
+        "128 x 128 (default), --fit resize shrinks the centre square to 128 x 128.",
+    )
+    p.add_argument("image1")
+    p.add_argument("image2")
+    p.add_argument("--model", default="resnet4-t2s2-large", help="shipped model name, run folder or .safetensors")
+    p.add_argument("--fit", choices=FIT_MODES, default="crop")
+    p.add_argument("--device", default=None)
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    res = estimate_images(args.image1, args.image2, model=args.model, fit=args.fit, device=args.device)
+    if args.json:
+        print(json.dumps(res))
+    else:
+        print(f"model {res['model']}  (fit: {res['fit']}, patch from {res['patch_source_px']} px)")
+        print(f"  s  = {res['s']:+.5f}   zoom x{1 + res['s']:.4f}")
+        print(f"  tx = {res['tx']:+.5f}   {res['tx_px']:+.2f} px (image 1 content moved right)")
+        print(f"  ty = {res['ty']:+.5f}   {res['ty_px']:+.2f} px (moved down)")
+    return 0

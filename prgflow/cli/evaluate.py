@@ -1,0 +1,28 @@
+"""``prgflow eval MODEL``: a network on the frozen gamma1/gamma2 clean/DA sets."""
+
+from __future__ import annotations
+
+import argparse
+
+from prgflow.data.frozen import DEFAULT_N, SET_NAMES
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("eval", help="evaluate a network on the frozen test sets")
+    p.add_argument("model", help="shipped model name, run folder or .safetensors")
+    p.add_argument("--n", type=int, default=DEFAULT_N, help="pairs per set")
+    p.add_argument("--source", default="embedded:test", help="image source of the test pairs")
+    p.add_argument("--sets", nargs="+", default=list(SET_NAMES), choices=SET_NAMES)
+    p.add_argument("--json", metavar="PATH", help="write rows as JSON")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from prgflow.evaluation.report import evaluate_named_model, format_eval_table
+    from prgflow.io_utils import write_json_atomic
+
+    rows = evaluate_named_model(args.model, sets=args.sets, n=args.n, source=args.source)
+    print(format_eval_table(rows))
+    if args.json:
+        write_json_atomic(args.json, rows)
+    return 0

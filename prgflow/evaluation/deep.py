@@ -1,0 +1,37 @@
+"""Evaluate a network on frozen sets: predictions in batches, metrics per set."""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from prgflow.data.frozen import FrozenSet
+from prgflow.metrics import summarize
+
+
+@torch.no_grad()
+def predict_patches(model: torch.nn.Module, p1: np.ndarray, p2: np.ndarray, batch_size: int = 64) -> np.ndarray:
+    """``p1``, ``p2``: ``[N, 128, 128, C]`` uint8 -> ``[N, n_out]`` final predictions (float64)."""
+    was_training = model.training
+    model.eval()
+    device = next(model.parameters()).device
+    out = []
+    try:
+        for i in range(0, len(p1), batch_size):
+            x = np.concatenate([p1[i : i + batch_size], p2[i : i + batch_size]], axis=-1)
+            xt = torch.from_numpy(np.ascontiguousarray(x)).permute(0, 3, 1, 2).float().div_(255.0).to(device)
+            out.append(model(xt)[-1].double().cpu().numpy())
+    finally:
+        model.train(was_training)
+    return np.concatenate(out, axis=0)
+
+
+def evaluate_model(model: torch.nn.Module, sets: list[FrozenSet], grey: bool, name: str = "model") -> list[dict]:
+    """One row per set: the paper's columns (medians) plus mean, p90 and failure rate."""
+    rows = []
+    for fs in sets:
+        p1, p2 = fs.inputs(grey)
+        pred = predict_patches(model, p1, p2)
+        summ = summarize(pred[:, :3], fs.labels)
+        rows.append({"model": name, "set": fs.name, "gamma": fs.gamma, "da": fs.da, "source": fs.source, **summ.as_dict()})
+    return rows

@@ -1,0 +1,150 @@
+"""The model registry: ``create_model(arch, size, warps)``, ``list_models()``.
+
+Names read like the paper: ``resnet4-t2s2-large`` is ResNet_4 with the
+``Tx2,Sx2`` warp configuration under the large (<= 8.3 MB) budget.
+``ressqueezenet`` uses a ResNet block for scale and a SqueezeNet block for
+translation (paper Table "DiffLossFunc"); a PS block then has both, side by side.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+import torch
+from torch import nn
+
+from prgflow.models.blocks import BLOCKS
+from prgflow.models.budget import Widths, budget_params, count_params, solve_widths
+from prgflow.models.stack import PRGFlowNet
+from prgflow.models.warpconfig import BLOCK_KINDS, canonical_warps, parse_warps, short_warps
+from prgflow.errors import ConfigError
+
+ARCHS = ("vanilla", "resnet", "squeezenet", "mobilenet", "shufflenet", "ressqueezenet")
+ARCH_DISPLAY = {
+    "vanilla": "VanillaNet",
+    "resnet": "ResNet",
+    "squeezenet": "SqueezeNet",
+    "mobilenet": "MobileNet",
+    "shufflenet": "ShuffleNet",
+    "ressqueezenet": "ResSqueezeNet",
+}
+
+
+class SplitBlock(nn.Module):
+    """Two sub-blocks predicting disjoint components, concatenated (ResSqueezeNet PS)."""
+
+    def __init__(self, scale_block: nn.Module, trans_block: nn.Module) -> None:
+        super().__init__()
+        self.scale_block = scale_block
+        self.trans_block = trans_block
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return torch.cat([self.scale_block(x), self.trans_block(x)], dim=1)
+
+
+def _make_block(arch: str, kind: str, c_in: int, width: int, hidden: int) -> nn.Module:
+    n = BLOCK_KINDS[kind].n_params
+    if arch != "ressqueezenet":
+        return BLOCKS.get(arch)(c_in, n, width, hidden)
+    if kind in ("S", "Y"):
+        return BLOCKS.get("resnet")(c_in, n, width, hidden)
+    if kind == "T":
+        return BLOCKS.get("squeezenet")(c_in, n, width, hidden)
+    return SplitBlock(BLOCKS.get("resnet")(c_in, 1, width, hidden), BLOCKS.get("squeezenet")(c_in, 2, width, hidden))
+
+
+def build_model(
+    arch: str, kinds: tuple[str, ...], in_channels: int, widths: Widths, inverse_compositional: bool = True
+) -> PRGFlowNet:
+    blocks = [_make_block(arch, k, 2 * in_channels, widths.width, widths.hidden) for k in kinds]
+    return PRGFlowNet(blocks, kinds, in_channels, inverse_compositional=inverse_compositional)
+
+
+@lru_cache(maxsize=256)
+def model_widths(arch: str, size: str, warps: str, in_channels: int) -> Widths:
+    kinds = parse_warps(warps)
+    return solve_widths(lambda w, h: build_model(arch, kinds, in_channels, Widths(w, h)), size)
+
+
+def create_model(
+    arch: str,
+    size: str = "large",
+    warps: str = "Tx2,Sx2",
+    in_channels: int = 1,
+    inverse_compositional: bool = True,
+    widths: Widths | None = None,
+) -> PRGFlowNet:
+    """A PRGFlow network filling the ``size`` budget (or with explicit ``widths``)."""
+    if arch not in ARCHS:
+        raise ConfigError(f"unknown architecture {arch!r}; choose one of {ARCHS}")
+    if in_channels not in (1, 3):
+        raise ConfigError(f"in_channels must be 1 (grey) or 3 (RGB), not {in_channels}")
+    budget_params(size)
+    kinds = parse_warps(warps)
+    w = widths or model_widths(arch, size, canonical_warps(warps), in_channels)
+    model = build_model(arch, kinds, in_channels, w, inverse_compositional)
+    model.spec = ModelSpec(arch, size, canonical_warps(warps), in_channels, inverse_compositional, w)  # type: ignore[attr-defined]
+    return model
+
+
+@dataclass(frozen=True)
+class ModelSpec:
+    arch: str
+    size: str
+    warps: str
+    in_channels: int = 1
+    inverse_compositional: bool = True
+    widths: Widths | None = None
+
+    @property
+    def name(self) -> str:
+        n = len(parse_warps(self.warps))
+        ic = "" if self.inverse_compositional else "-rawstack"
+        rgb = "-rgb" if self.in_channels == 3 else ""
+        return f"{self.arch}{n}-{short_warps(self.warps)}-{self.size}{rgb}{ic}"
+
+    @property
+    def display(self) -> str:
+        return f"{ARCH_DISPLAY[self.arch]}{len(parse_warps(self.warps))} ({self.warps}) {self.size}"
+
+
+# The networks of the paper's tables (DiffWarping, DiffArchLarge/Small, DiffLossFunc).
+PAPER_WARPS = ("PSx1", "PSx2", "Sx1,Tx1", "Tx1,Sx1", "PSx4", "Sx2,Tx2", "Tx2,Sx2")
+REGISTERED: tuple[ModelSpec, ...] = (
+    *(ModelSpec("vanilla", "large", w) for w in PAPER_WARPS),
+    *(ModelSpec(a, "large", "Tx2,Sx2") for a in ARCHS[1:5]),
+    *(ModelSpec(a, "small", "Tx2,Sx2") for a in ARCHS[:5]),
+    ModelSpec("ressqueezenet", "large", "PSx1"),
+)
+
+
+def list_models(pattern: str = "*") -> list[str]:
+    import fnmatch
+
+    return [s.name for s in REGISTERED if fnmatch.fnmatch(s.name, pattern)]
+
+
+def spec_from_name(name: str) -> ModelSpec:
+    for s in REGISTERED:
+        if s.name == name:
+            return s
+    # parse arch<N>-<warps>-<size>[-rgb][-rawstack]
+    parts = name.split("-")
+    try:
+        arch = parts[0].rstrip("0123456789")
+        warps = canonical_warps(parts[1].upper())
+        size = parts[2]
+        spec = ModelSpec(arch, size, warps, 3 if "rgb" in parts[3:] else 1, "rawstack" not in parts[3:])
+        if arch in ARCHS and size in ("large", "small"):
+            return spec
+    except (IndexError, ConfigError):
+        pass
+    raise ConfigError(f"unknown model name {name!r}; registered: {', '.join(list_models())}")
+
+
+def create_model_from_spec(spec: ModelSpec) -> PRGFlowNet:
+    return create_model(spec.arch, spec.size, spec.warps, spec.in_channels, spec.inverse_compositional, spec.widths)
+
+
+__all__ = ["ARCHS", "ModelSpec", "create_model", "create_model_from_spec", "list_models", "spec_from_name", "count_params"]

@@ -1,0 +1,97 @@
+"""Training configuration: one typed dataclass, loaded from YAML.
+
+Defaults are the paper's (Sec. III-A): Adam, learning rate 1e-4 without
+decay, batch 32, supervised L2 on ``h``, early stopping on a validation split.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+from dataclasses import dataclass, field
+
+import yaml
+
+from prgflow.data.pairs import resolve_gamma
+from prgflow.errors import ConfigError
+
+
+@dataclass
+class TrainConfig:
+    # the network
+    arch: str = "resnet"
+    size: str = "large"
+    warps: str = "Tx2,Sx2"
+    grey: bool = True
+    inverse_compositional: bool = True
+    # the data (prgflow.data.sources spec strings)
+    source: str = "embedded:train+procedural"
+    val_source: str = "procedural-val"
+    val_pairs: int = 256
+    gamma: list[float] | str = "gamma1"
+    da_strength: float = 0.0
+    # the optimisation
+    batch_size: int = 32
+    lr: float = 1e-4
+    lr_schedule: str = "constant"  # constant | cosine | onecycle
+    warmup_steps: int = 0
+    min_lr_ratio: float = 0.02
+    weight_decay: float = 0.0
+    grad_clip: float = 0.0
+    loss: str = "supervised"  # supervised L2, or a photometric shorthand (prgflow.losses)
+    block_loss_weight: float = 0.5  # weight of intermediate blocks' losses (final block: 1)
+    # the schedule
+    steps_per_epoch: int = 500
+    epochs: int = 100
+    max_steps: int = 0  # 0 = epochs * steps_per_epoch
+    max_minutes: float = 0.0  # wall-clock budget for this invocation (0 = none)
+    early_stopping_patience: int = 10  # epochs without validation improvement
+    checkpoint_every: int = 100  # steps
+    log_every: int = 20
+    # bookkeeping
+    seed: int = 0
+    out_dir: str = "runs/default"
+    num_workers: int = 0
+    threads: int = 0  # torch threads (0 = all cores)
+    init_from: str = ""  # warm start from a checkpoint/weights file
+    tensorboard: bool = True
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def gamma_values(self) -> tuple[float, float, float]:
+        return resolve_gamma(self.gamma)
+
+    @property
+    def total_steps(self) -> int:
+        return self.max_steps or self.epochs * self.steps_per_epoch
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+
+def config_from_dict(d: dict) -> TrainConfig:
+    names = {f.name for f in dataclasses.fields(TrainConfig)}
+    unknown = sorted(set(d) - names)
+    if unknown:
+        raise ConfigError(f"unknown training option(s) {unknown}; known: {sorted(names)}")
+    cfg = TrainConfig(**d)
+    cfg.gamma_values  # validate early
+    if cfg.lr_schedule not in ("constant", "cosine", "onecycle"):
+        raise ConfigError(f"lr_schedule must be constant, cosine or onecycle, not {cfg.lr_schedule!r}")
+    if cfg.batch_size < 1 or cfg.steps_per_epoch < 1:
+        raise ConfigError("batch_size and steps_per_epoch must be positive")
+    return cfg
+
+
+def load_config(path: str, overrides: dict | None = None) -> TrainConfig:
+    if not os.path.isfile(path):
+        raise ConfigError(f"training config not found: {path}")
+    with open(path, encoding="utf-8") as f:
+        try:
+            d = yaml.safe_load(f) or {}
+        except yaml.YAMLError as err:
+            raise ConfigError(f"{path} is not valid YAML: {err}") from None
+    if not isinstance(d, dict):
+        raise ConfigError(f"{path} must hold a mapping of options")
+    d.update(overrides or {})
+    return config_from_dict(d)
