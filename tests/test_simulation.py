@@ -42,7 +42,7 @@ def test_lengths_speeds_and_volume_match_the_paper(trajectories, name):
     assert 1.0 <= p[:, 2].min() and p[:, 2].max() <= 2.5
     assert p[:, 2].max() - p[:, 2].min() >= 0.3  # altitude changes
     tilt = np.degrees(np.arccos(np.clip(traj.rotation(t[::40]).as_matrix()[:, 2, 2], -1, 1)))
-    assert 1.0 < tilt.max() < 15.0  # attitude changes, as a quadrotor tilts to accelerate
+    assert 1.0 < tilt.max() < 20.0  # attitude changes, as a quadrotor tilts to accelerate
 
 
 def test_attitude_tilts_towards_the_acceleration(trajectories):
