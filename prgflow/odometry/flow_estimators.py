@@ -39,6 +39,7 @@ class PatchPair:
 
 class FlowEstimator(Protocol):
     name: str
+    estimates_zoom: bool  # False: s is always 0 (translation only), altitude must come from the altimeter
 
     def estimate_pairs(self, pairs: list[PatchPair]) -> np.ndarray: ...
 
@@ -46,10 +47,11 @@ class FlowEstimator(Protocol):
 class PatchEstimator:
     """Adapts anything with ``estimate(p1, p2) -> [3]`` (or batched ``[N, 3]``)."""
 
-    def __init__(self, inner: object, name: str, batched: bool) -> None:
+    def __init__(self, inner: object, name: str, batched: bool, estimates_zoom: bool = True) -> None:
         self.inner = inner
         self.name = name
         self.batched = batched
+        self.estimates_zoom = estimates_zoom
 
     def estimate_pairs(self, pairs: list[PatchPair]) -> np.ndarray:
         if self.batched:
@@ -66,7 +68,7 @@ def _oracle(log: FlightLog) -> FlowEstimator:
 
 
 FLOW_ESTIMATORS: Registry[Callable[[FlightLog], FlowEstimator]] = Registry("flow estimator")
-FLOW_ESTIMATORS.add("px4flow", lambda log: PatchEstimator(PX4FlowMatcher(), "px4flow", batched=False))
+FLOW_ESTIMATORS.add("px4flow", lambda log: PatchEstimator(PX4FlowMatcher(), "px4flow", batched=False, estimates_zoom=False))
 FLOW_ESTIMATORS.add("oracle", _oracle)
 
 

@@ -44,6 +44,7 @@ def fit_pseudo_similarity(q1: np.ndarray, q2: np.ndarray) -> np.ndarray:
 
 class GroundTruthOracle:
     name = "oracle"
+    estimates_zoom = True
 
     def __init__(self, log: FlightLog, floor_z: float = 0.0, grid: int = 9) -> None:
         if log is None:

@@ -41,7 +41,7 @@ from prgflow.odometry.velocity import depth_along_axis, displacement_from_warp
 
 log_ = logging.getLogger(__name__)
 
-Z_SOURCES = ("flow", "altimeter")
+Z_SOURCES = ("auto", "flow", "altimeter")
 
 
 @dataclass(frozen=True)
@@ -51,7 +51,9 @@ class PipelineConfig:
     madgwick: MadgwickConfig = field(default_factory=MadgwickConfig)
     altimeter: AltimeterConfig = field(default_factory=AltimeterConfig)
     derotate: bool = True
-    z_source: str = "flow"  # "flow": integrate the zoom (paper); "altimeter": body height from the gated range
+    # "flow": integrate the zoom (paper); "altimeter": body height from the gated range;
+    # "auto": flow if the estimator estimates zoom, else altimeter (translation-only PX4Flow)
+    z_source: str = "auto"
     batch: int = 1  # pairs per estimator call (1 = streaming, what a drone does)
     refine_passes: int = 2  # attitude passes with the flow's linear acceleration removed (refine.py); 0 = plain Madgwick
 
@@ -110,7 +112,10 @@ def run_odometry(log: FlightLog, estimator: FlowEstimator, config: PipelineConfi
     if not known.any():
         raise InputError(f"{log.name}: no valid altimeter reading at any frame; check the range sensor (gating: {config.altimeter})")
     warps = warps0
-    track = _dead_reckon(log, t_f, warps, W_R_B, W_R_C, rng, known, config)
+    z_source = config.z_source
+    if z_source == "auto":
+        z_source = "flow" if getattr(estimator, "estimates_zoom", True) else "altimeter"
+    track = _dead_reckon(log, t_f, warps, W_R_B, W_R_C, rng, known, config, z_source)
     sec["rest"] += time.perf_counter() - t0
     for _ in range(config.refine_passes):
         t0 = time.perf_counter()
@@ -123,7 +128,7 @@ def run_odometry(log: FlightLog, estimator: FlowEstimator, config: PipelineConfi
         t0 = time.perf_counter()
         if config.derotate:
             warps = rederotate_warps(warps0, np.asarray(log.K, float), config.geometry, R_rel0, _relative_rotations(W_R_C, True))
-        track = _dead_reckon(log, t_f, warps, W_R_B, W_R_C, rng, known, config)
+        track = _dead_reckon(log, t_f, warps, W_R_B, W_R_C, rng, known, config, z_source)
         sec["rest"] += time.perf_counter() - t0
     pos, vel, depth, failed = track
     n_fail = int(failed.sum())
@@ -192,7 +197,7 @@ def _estimate_warps(
 
 def _dead_reckon(
     log: FlightLog, t_f: np.ndarray, warps: np.ndarray, W_R_B: np.ndarray, W_R_C: np.ndarray,
-    rng: np.ndarray, known: np.ndarray, config: PipelineConfig,
+    rng: np.ndarray, known: np.ndarray, config: PipelineConfig, z_source: str,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Warps -> ``(positions [N, 3], velocities [N-1, 3], depths [N], failed [N-1])``."""
     B_t_C = np.asarray(log.B_T_C, float)[:3, 3]
@@ -204,7 +209,7 @@ def _dead_reckon(
     d_B, failed = hold_failures(body_displacements(d_C, W_R_C[1:], W_R_B[:-1], W_R_B[1:], B_t_C), dt)
     first = int(np.argmax(known))
     pos = integrate(d_B, np.array([0.0, 0.0, rng[first] * W_R_B[first, 2, 2]]))
-    if config.z_source == "altimeter":
+    if z_source == "altimeter":
         pos[known, 2] = rng[known] * W_R_B[known, 2, 2]
     return pos, d_B / dt[:, None], depth, failed
 

@@ -34,7 +34,7 @@ class PX4FlowConfig:
     tile: int = 8  # block side (board: 8)
     blocks: int = 5  # blocks per side (board: 5 x 5)
     radius: int = 12  # search radius in binned px (board: 4)
-    min_texture: float = 10.0  # mean |gradient| of a block (grey levels) below which it is skipped
+    min_texture: float = 2.0  # mean |gradient| of a block (grey levels) below which it is skipped
     min_blocks: int = 3
 
 
