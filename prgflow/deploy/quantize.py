@@ -94,8 +94,13 @@ def quantize_model(fp32_path: str, in_channels: int, cfg: QuantConfig, out_path:
         raise DeployError(f"no fp32 ONNX graph at {fp32_path}; export it first")
     qtype = {"uint8": QuantType.QUInt8, "int8": QuantType.QInt8}
     method = {"minmax": CalibrationMethod.MinMax, "entropy": CalibrationMethod.Entropy, "percentile": CalibrationMethod.Percentile}
-    input_name = ort.InferenceSession(fp32_path, providers=["CPUExecutionProvider"]).get_inputs()[0].name
-    reader = PairCalibrationReader(input_name, calibration_batches(in_channels, cfg))
+    graph_input = ort.InferenceSession(fp32_path, providers=["CPUExecutionProvider"]).get_inputs()[0]
+    batches = calibration_batches(in_channels, cfg)
+    static = graph_input.shape[0] if isinstance(graph_input.shape[0], int) else 0
+    if static:  # a static-batch graph: re-cut the calibration pairs to its batch
+        flat = np.concatenate(batches)
+        batches = [flat[i:i + static] for i in range(0, len(flat) - static + 1, static)]
+    reader = PairCalibrationReader(graph_input.name, batches)
     with atomic_path(out_path + ".pre.onnx") as pre, atomic_path(out_path) as tmp:
         quant_pre_process(fp32_path, pre, skip_symbolic_shape=False)  # shape inference + BN folding, as ORT recommends
         quantize_static(
@@ -110,3 +115,19 @@ def quantize_model(fp32_path: str, in_channels: int, cfg: QuantConfig, out_path:
         os.unlink(out_path + ".pre.onnx")
     log.info("quantised %s -> %s (%s)", fp32_path, out_path, cfg.describe())
     return out_path
+
+
+def accuracy_change(fp32, int8, in_channels: int, n: int = 1000, sets: tuple[str, ...] | None = None) -> list[dict]:
+    """Median errors (paper px) of two runners on the frozen sets, and the int8 - fp32 change."""
+    from prgflow.data import SET_NAMES, frozen_set
+    from prgflow.deploy.runtimes import network_input
+    from prgflow.metrics import summarize
+
+    rows = []
+    for name in sets or SET_NAMES:
+        fs = frozen_set(name, n=n)
+        x = network_input(*fs.inputs(grey=in_channels == 1))
+        a, b = summarize(fp32(x), fs.labels), summarize(int8(x), fs.labels)
+        rows.append(dict(set=name, n=n, fp32_e_scale=a.e_scale, fp32_e_trans=a.e_trans, int8_e_scale=b.e_scale,
+                         int8_e_trans=b.e_trans, delta_e_scale=b.e_scale - a.e_scale, delta_e_trans=b.e_trans - a.e_trans))
+    return rows

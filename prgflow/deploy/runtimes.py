@@ -94,14 +94,31 @@ def ort_session(path: str, cfg: RuntimeConfig):
     return ort.InferenceSession(path, so, providers=["CPUExecutionProvider"])
 
 
-def ort_runner(name: str, path: str, cfg: RuntimeConfig, notes: str) -> Runner:
-    sess = ort_session(path, cfg)
-    in_name = sess.get_inputs()[0].name
+def in_static_batches(fn: Callable[[np.ndarray], np.ndarray], batch: int) -> Callable[[np.ndarray], np.ndarray]:
+    """Run ``fn`` (fixed batch ``batch``) over any number of pairs, zero-padding the last chunk."""
 
     def run(x: np.ndarray) -> np.ndarray:
-        return sess.run(None, {in_name: x})[0].astype(np.float64)
+        outs = []
+        for i in range(0, len(x), batch):
+            chunk = x[i:i + batch]
+            n = len(chunk)
+            if n < batch:
+                chunk = np.concatenate([chunk, np.zeros((batch - n, *chunk.shape[1:]), chunk.dtype)])
+            outs.append(np.asarray(fn(chunk))[:n])
+        return np.concatenate(outs).astype(np.float64)
 
-    return Runner(name, run, path, notes)
+    return run
+
+
+def ort_runner(name: str, path: str, cfg: RuntimeConfig, notes: str) -> Runner:
+    sess = ort_session(path, cfg)
+    graph_input = sess.get_inputs()[0]
+
+    def run(x: np.ndarray) -> np.ndarray:
+        return sess.run(None, {graph_input.name: x})[0].astype(np.float64)
+
+    static = graph_input.shape[0] if isinstance(graph_input.shape[0], int) else 0
+    return Runner(name, in_static_batches(run, static) if static else run, path, notes)
 
 
 def fp32_onnx(model: LoadedModel, cfg: RuntimeConfig, warp: str = "separable") -> str:
@@ -131,8 +148,9 @@ def _ort_int8(name: str, qcfg_kwargs: dict):
         from prgflow.deploy.quantize import QuantConfig, quantize_model
 
         qcfg = QuantConfig(source=cfg.calibration, n_pairs=cfg.calibration_pairs, **qcfg_kwargs)
-        path = quantize_model(fp32_onnx(model, cfg), model.in_channels, qcfg,
-                              os.path.join(workdir(cfg), f"{model.name}.{name}.onnx"))
+        path = os.path.join(workdir(cfg), f"{model.name}.{name}.onnx")
+        if not os.path.exists(path):  # one quantisation per model and workdir
+            quantize_model(fp32_onnx(model, cfg), model.in_channels, qcfg, path)
         return ort_runner(name, path, cfg, qcfg.describe())
 
     return factory

@@ -84,26 +84,19 @@ def tflite_runner(name: str, path: str, threads: int):
     _require()
     from ai_edge_litert.interpreter import Interpreter
 
-    from prgflow.deploy.runtimes import Runner
+    from prgflow.deploy.runtimes import Runner, in_static_batches
 
     interp = Interpreter(path, num_threads=threads)
     interp.allocate_tensors()
     inp, out = interp.get_input_details()[0], interp.get_output_details()[0]
     b = int(inp["shape"][0])
 
-    def run(x: np.ndarray) -> np.ndarray:
-        outs = []
-        for i in range(0, len(x), b):
-            chunk = x[i:i + b]
-            n = len(chunk)
-            if n < b:  # pad the last chunk to the static batch
-                chunk = np.concatenate([chunk, np.zeros((b - n, *chunk.shape[1:]), chunk.dtype)])
-            interp.set_tensor(inp["index"], _to_input(chunk, inp))
-            interp.invoke()
-            outs.append(_from_output(interp.get_tensor(out["index"]), out)[:n])
-        return np.concatenate(outs).astype(np.float64)
+    def run(chunk: np.ndarray) -> np.ndarray:
+        interp.set_tensor(inp["index"], _to_input(chunk, inp))
+        interp.invoke()
+        return _from_output(interp.get_tensor(out["index"]), out)
 
-    return Runner(name, run, path, f"ai-edge-litert interpreter, static batch {b}")
+    return Runner(name, in_static_batches(run, b), path, f"ai-edge-litert interpreter, static batch {b}")
 
 
 def _to_input(x: np.ndarray, detail: dict) -> np.ndarray:

@@ -1,0 +1,93 @@
+"""``prgflow export MODEL --format onnx|onnx-int8|tflite|tflite-int8``."""
+
+from __future__ import annotations
+
+import argparse
+import os
+
+FORMATS = ("onnx", "onnx-int8", "tflite", "tflite-int8")
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("export", help="export a network to ONNX / int8 ONNX / TFLite, with parity and accuracy checks")
+    p.add_argument("model", help="pretrained name, checkpoint path, registered architecture, or ARCH:SIZE:WARPS (random weights)")
+    p.add_argument("--format", choices=FORMATS, default="onnx")
+    p.add_argument("--out", default="", help="output file (default: MODEL.<format> in the current folder)")
+    p.add_argument("--static-batch", type=int, default=0, help="fixed batch size (default: dynamic for ONNX, 1 for TFLite)")
+    p.add_argument("--opset", type=int, default=17)
+    p.add_argument("--warp", choices=("separable", "gridsample"), default="separable", help="how the warp between blocks is written")
+    p.add_argument("--quant-format", choices=("qdq", "qoperator"), default="qdq")
+    p.add_argument("--calibration", default="embedded:train+procedural", help="image source of the calibration pairs")
+    p.add_argument("--calibration-pairs", type=int, default=256)
+    p.add_argument("--accuracy-pairs", type=int, default=1000, help="pairs per frozen set for the int8 accuracy change (0: skip)")
+    p.add_argument("--edgetpu", action="store_true", help="list the operators an Edge TPU would not run")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from prgflow.deploy.edgetpu import report_from_onnx, report_from_tflite
+    from prgflow.deploy.loading import load_model
+    from prgflow.deploy.onnx_export import ExportConfig, export_onnx
+    from prgflow.errors import InputError
+
+    model = load_model(args.model)
+    if not model.pretrained:
+        print(f"note: {model.name} has random weights (speed and format checks only; accuracy figures are meaningless)")
+    ext = {"onnx": ".onnx", "onnx-int8": ".int8.onnx", "tflite": ".tflite", "tflite-int8": ".int8.tflite"}[args.format]
+    out = args.out or f"{model.name}{ext}"
+    if args.static_batch < 0:
+        raise InputError("--static-batch must be >= 1 (or 0 for the default)")
+    if args.format.startswith("onnx"):
+        fp32 = out if args.format == "onnx" else out.replace(".int8.onnx", "") + ".fp32.onnx"
+        cfg = ExportConfig(opset=args.opset, dynamic_batch=args.static_batch == 0, batch=args.static_batch or 1, warp=args.warp)
+        rep = export_onnx(model.module, fp32, model.in_channels, cfg)
+        print(f"wrote {fp32}: opset {rep.opset}, {'dynamic' if rep.dynamic_batch else 'static'} batch, "
+              f"parity vs PyTorch {rep.parity_max_abs:.1e}")
+        final = fp32
+        if args.format == "onnx-int8":
+            final = _int8_onnx(args, model, fp32, out)
+        if args.edgetpu:
+            _print_edgetpu(report_from_onnx(model.name, final))
+        return 0
+    from prgflow.deploy.tflite import convert_tflite, quantize_tflite_int8, tflite_ops
+
+    fp32 = out if args.format == "tflite" else out.replace(".int8.tflite", "") + ".fp32.tflite"
+    convert_tflite(model.module, fp32, model.in_channels, batch=args.static_batch or 1, warp=args.warp)
+    print(f"wrote {fp32} (float32, static batch {args.static_batch or 1})")
+    final = fp32
+    if args.format == "tflite-int8":
+        from prgflow.deploy.quantize import QuantConfig, calibration_batches
+
+        qc = QuantConfig(source=args.calibration, n_pairs=args.calibration_pairs)
+        final = quantize_tflite_int8(fp32, out, calibration_batches(model.in_channels, qc))
+        print(f"wrote {final} (int8 weights and activations)")
+    if args.edgetpu:
+        _print_edgetpu(report_from_tflite(model.name, tflite_ops(final)))
+    return 0
+
+
+def _int8_onnx(args: argparse.Namespace, model, fp32: str, out: str) -> str:
+    from prgflow.deploy.quantize import QuantConfig, accuracy_change, quantize_model
+    from prgflow.deploy.runtimes import RuntimeConfig, ort_runner
+
+    qc = QuantConfig(quant_format=args.quant_format, source=args.calibration, n_pairs=args.calibration_pairs)
+    quantize_model(fp32, model.in_channels, qc, out)
+    print(f"wrote {out}: {qc.describe()}")
+    if args.accuracy_pairs > 0:
+        rc = RuntimeConfig(threads=os.cpu_count() or 1)
+        rows = accuracy_change(ort_runner("fp32", fp32, rc, ""), ort_runner("int8", out, rc, ""), model.in_channels, args.accuracy_pairs)
+        print(f"{'set':14} {'fp32 Es':>8} {'int8 Es':>8} {'dEs':>6} {'fp32 Et':>8} {'int8 Et':>8} {'dEt':>6}  (median, paper px)")
+        for r in rows:
+            print(f"{r['set']:14} {r['fp32_e_scale']:8.2f} {r['int8_e_scale']:8.2f} {r['delta_e_scale']:+6.2f} "
+                  f"{r['fp32_e_trans']:8.2f} {r['int8_e_trans']:8.2f} {r['delta_e_trans']:+6.2f}")
+    return out
+
+
+def _print_edgetpu(rep) -> None:
+    if rep.fully_mappable:
+        print(f"Edge TPU ({rep.source}): every operator is on the supported list")
+        return
+    ops = ", ".join(f"{k} x{v}" for k, v in rep.unsupported.items()) or "none"
+    print(f"Edge TPU ({rep.source}): not supported: {ops}")
+    for n in rep.notes:
+        print(f"  also: {n}")

@@ -1,0 +1,274 @@
+"""The speed benchmark: latency and throughput per model x runtime x threads x batch.
+
+Method: ``warmup`` untimed calls, then ``repeats`` timed rounds, each of as many
+calls as fit in ``round_s``; per round the time per call; reported are the
+median, the 10th and 90th percentiles over rounds.  Inputs are real pairs of
+the frozen ``gamma1-clean`` set.  Achieved GFLOP/s = FLOPs per pair
+(prgflow.models.count_flops: conv + linear, 2 per multiply-add) x pairs/s,
+against (a) a measured fp32 SGEMM peak at the same thread count and (b) the
+nominal peak ``cores x GHz x FLOP/cycle`` (assumed 32 fp32 FLOP/cycle/core:
+two 256-bit FMA pipes, e.g. AMD Zen 4, whose AVX-512 is double-pumped).
+
+Instruction sets: PyTorch honours ``ATEN_CPU_CAPABILITY`` (its own kernels),
+``ONEDNN_MAX_CPU_ISA`` (oneDNN convolutions) and ``MKL_ENABLE_INSTRUCTIONS``
+(MKL GEMM), all read at start-up, so each setting runs in a fresh subprocess.
+ONNX Runtime documents no run-time switch (MLAS picks its kernels from CPUID;
+onnxruntime issues #7010, #12479), so the "NoAVX" rows are PyTorch's.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from prgflow.errors import DeployError, InputError
+
+log = logging.getLogger(__name__)
+
+ISA_SETTINGS: dict[str, dict[str, str]] = {
+    "native": {},
+    "avx2": {"ATEN_CPU_CAPABILITY": "avx2", "ONEDNN_MAX_CPU_ISA": "AVX2", "MKL_ENABLE_INSTRUCTIONS": "AVX2"},
+    "sse4": {"ATEN_CPU_CAPABILITY": "default", "ONEDNN_MAX_CPU_ISA": "SSE41", "MKL_ENABLE_INSTRUCTIONS": "SSE4_2"},
+}
+FLOP_PER_CYCLE_FP32 = 32  # per core, see module docstring (an assumption, printed with the results)
+
+
+@dataclass(frozen=True)
+class Timing:
+    median_ms: float
+    p10_ms: float
+    p90_ms: float
+    calls: int
+
+
+@dataclass
+class SpeedConfig:
+    models: tuple[str, ...]
+    runtimes: tuple[str, ...] = ("torch", "ort-fp32", "ort-int8")
+    threads: tuple[int, ...] = (1, 0)  # 0 = all cores
+    batches: tuple[int, ...] = (1, 32)
+    warmup: int = 10
+    repeats: int = 7
+    round_s: float = 0.15
+    baselines: tuple[str, ...] = ("orb", "fft")
+    workdir: str = ""
+    isa_settings: tuple[str, ...] = ()  # e.g. ("native", "avx2", "sse4"): PyTorch, batch 1, 1 thread
+    machine: str = ""
+    extra: dict = field(default_factory=dict)
+
+
+def time_call(fn, warmup: int, repeats: int, round_s: float) -> Timing:
+    """Median / p10 / p90 of the time per call (ms) over ``repeats`` rounds."""
+    if repeats < 1 or warmup < 0 or round_s <= 0:
+        raise InputError("need repeats >= 1, warmup >= 0 and a positive round time")
+    for _ in range(warmup):
+        fn()
+    t0 = time.perf_counter()
+    fn()
+    per_call = max(time.perf_counter() - t0, 1e-6)
+    n = max(1, int(round_s / per_call))
+    rounds = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        for _ in range(n):
+            fn()
+        rounds.append((time.perf_counter() - t0) / n * 1e3)
+    r = np.asarray(rounds)
+    return Timing(float(np.median(r)), float(np.percentile(r, 10)), float(np.percentile(r, 90)), n * repeats)
+
+
+def cpu_model() -> str:
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown CPU"
+
+
+def cpu_flags() -> set[str]:
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8") as f:
+            for line in f:
+                if line.startswith("flags"):
+                    return set(line.split(":", 1)[1].split())
+    except OSError:
+        pass
+    return set()
+
+
+def cpu_ghz() -> float:
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8") as f:
+            mhz = [float(l.split(":")[1]) for l in f if l.startswith("cpu MHz")]
+        return max(mhz) / 1e3 if mhz else float("nan")
+    except OSError:
+        return float("nan")
+
+
+def machine_name() -> str:
+    fl = cpu_flags()
+    isa = "avx512_vnni" if "avx512_vnni" in fl else "avx512f" if "avx512f" in fl else "avx2" if "avx2" in fl else "sse"
+    return f"{cpu_model()}, {os.cpu_count()} cores @ {cpu_ghz():.2f} GHz, best ISA {isa}, {platform.system()} {platform.machine()}"
+
+
+def resolve_threads(t: int) -> int:
+    return t if t > 0 else (os.cpu_count() or 1)
+
+
+def sgemm_peak_gflops(threads: int, n: int = 1024) -> float:
+    """Measured fp32 GEMM throughput (PyTorch/MKL) at ``threads`` threads: the practical peak."""
+    import torch
+
+    old = torch.get_num_threads()
+    torch.set_num_threads(threads)
+    try:
+        a, b = torch.rand(n, n), torch.rand(n, n)
+        t = time_call(lambda: torch.mm(a, b), warmup=2, repeats=5, round_s=0.2)
+    finally:
+        torch.set_num_threads(old)
+    return 2 * n**3 / (t.median_ms * 1e-3) / 1e9
+
+
+def benchmark_inputs(n: int, in_channels: int) -> np.ndarray:
+    from prgflow.data import frozen_set
+    from prgflow.deploy.runtimes import network_input
+
+    fs = frozen_set("gamma1-clean", n=max(n, 1))
+    return network_input(*fs.inputs(grey=in_channels == 1))[:n]
+
+
+def run_speed(cfg: SpeedConfig) -> list[dict]:
+    """Every model x runtime x threads x batch (+ classical baselines, + ISA rows); one dict per row."""
+    from prgflow.deploy.loading import load_model
+    from prgflow.deploy.runtimes import RUNTIMES, RuntimeConfig
+    from prgflow.models import count_flops
+
+    machine = cfg.machine or machine_name()
+    cfg.workdir = cfg.workdir or tempfile.mkdtemp(prefix="prgflow-speed-")
+    rows: list[dict] = []
+    peaks = {t: sgemm_peak_gflops(resolve_threads(t)) for t in cfg.threads}
+    ghz = cpu_ghz()
+    for spec in cfg.models:
+        model = load_model(spec)
+        flops = count_flops(model.module, model.in_channels)
+        x_all = benchmark_inputs(max(cfg.batches), model.in_channels)
+        for rt in cfg.runtimes:
+            for t in cfg.threads:
+                threads = resolve_threads(t)
+                try:
+                    runner = RUNTIMES.get(rt)(model, RuntimeConfig(threads=threads, workdir=cfg.workdir))
+                except DeployError as err:
+                    log.warning("skipping %s on %s: %s", spec, rt, err)
+                    break
+                for b in cfg.batches:
+                    x = x_all[:b]
+                    tm = time_call(lambda: runner(x), cfg.warmup, cfg.repeats, cfg.round_s)
+                    pps = b / (tm.median_ms * 1e-3)
+                    rows.append(dict(
+                        kind="deep", model=model.name, runtime=rt, threads=threads, batch=b, pairs_per_s=pps,
+                        latency_ms=tm.median_ms, latency_p10_ms=tm.p10_ms, latency_p90_ms=tm.p90_ms, calls=tm.calls,
+                        gflop_per_pair=flops / 1e9, achieved_gflops=flops * pps / 1e9, sgemm_peak_gflops=peaks[t],
+                        nominal_peak_gflops=threads * ghz * FLOP_PER_CYCLE_FP32, isa="native", machine=machine,
+                        notes=runner.notes,
+                    ))
+                    log.info("%s %s t=%d b=%d: %.0f pairs/s", model.name, rt, threads, b, pps)
+    rows += time_baselines(cfg, machine)
+    if cfg.isa_settings:
+        rows += isa_rows(cfg, machine)
+    return rows
+
+
+def time_baselines(cfg: SpeedConfig, machine: str) -> list[dict]:
+    """Classical baselines, one pair per call (they have no batch), OpenCV at each thread count."""
+    import cv2
+
+    from prgflow.baselines import get_baseline
+    from prgflow.data import frozen_set
+
+    fs = frozen_set("gamma1-clean", n=32)
+    rows = []
+    for name in cfg.baselines:
+        est = get_baseline(name)
+        for t in cfg.threads:
+            threads = resolve_threads(t)
+            cv2.setNumThreads(threads)
+            i = [0]
+
+            def one() -> None:
+                k = i[0] % len(fs)
+                est.estimate(fs.p1[k], fs.p2[k])
+                i[0] += 1
+
+            tm = time_call(one, max(2, cfg.warmup // 2), cfg.repeats, cfg.round_s)
+            rows.append(dict(kind="classical", model=name, runtime=f"opencv {cv2.__version__}", threads=threads, batch=1,
+                             pairs_per_s=1e3 / tm.median_ms, latency_ms=tm.median_ms, latency_p10_ms=tm.p10_ms,
+                             latency_p90_ms=tm.p90_ms, calls=tm.calls, isa="native", machine=machine, notes=est.card.algorithm))
+    return rows
+
+
+def isa_rows(cfg: SpeedConfig, machine: str) -> list[dict]:
+    """PyTorch fp32, batch 1, 1 thread, under each instruction-set setting (fresh subprocess each)."""
+    rows = []
+    for setting in cfg.isa_settings:
+        if setting not in ISA_SETTINGS:
+            raise InputError(f"unknown instruction-set setting {setting!r}; use one of {sorted(ISA_SETTINGS)}")
+        env = {**os.environ, **ISA_SETTINGS[setting], "OMP_NUM_THREADS": "1"}
+        job = json.dumps(dict(models=list(cfg.models), warmup=cfg.warmup, repeats=cfg.repeats, round_s=cfg.round_s))
+        out = subprocess.run([sys.executable, "-m", "prgflow.deploy.speed", "--isa-worker", job], env=env,
+                             capture_output=True, text=True, timeout=1800)
+        if out.returncode != 0:
+            raise DeployError(f"instruction-set worker ({setting}) failed: {out.stderr.strip()[-500:]}")
+        for r in json.loads(out.stdout.strip().splitlines()[-1]):
+            rows.append(dict(kind="deep", runtime="torch", threads=1, batch=1, isa=setting, machine=machine,
+                             notes=" ".join(f"{k}={v}" for k, v in ISA_SETTINGS[setting].items()) or "no restriction", **r))
+    return rows
+
+
+def _isa_worker(job: dict) -> list[dict]:
+    import torch
+
+    from prgflow.deploy.loading import load_model
+    from prgflow.deploy.runtimes import RUNTIMES, RuntimeConfig
+
+    torch.set_num_threads(1)
+    out = []
+    for spec in job["models"]:
+        model = load_model(spec)
+        runner = RUNTIMES.get("torch")(model, RuntimeConfig(threads=1))
+        x = benchmark_inputs(1, model.in_channels)
+        tm = time_call(lambda: runner(x), job["warmup"], job["repeats"], job["round_s"])
+        out.append(dict(model=model.name, pairs_per_s=1e3 / tm.median_ms, latency_ms=tm.median_ms,
+                        latency_p10_ms=tm.p10_ms, latency_p90_ms=tm.p90_ms, calls=tm.calls,
+                        torch_capability=torch.backends.cpu.get_cpu_capability()))
+    return out
+
+
+def rows_to_csv(rows: list[dict]) -> str:
+    keys: list[str] = []
+    for r in rows:
+        keys += [k for k in r if k not in keys]
+    lines = [",".join(keys)]
+    for r in rows:
+        lines.append(",".join(_csv_cell(r.get(k, "")) for k in keys))
+    return "\n".join(lines) + "\n"
+
+
+def _csv_cell(v) -> str:
+    s = f"{v:.6g}" if isinstance(v, float) else str(v)
+    return f'"{s}"' if ("," in s or '"' in s) else s
+
+
+if __name__ == "__main__" and len(sys.argv) == 3 and sys.argv[1] == "--isa-worker":
+    print(json.dumps(_isa_worker(json.loads(sys.argv[2]))))
