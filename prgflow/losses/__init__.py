@@ -18,6 +18,7 @@ from prgflow.losses.photometric import (
 from prgflow.losses.robust import AdaptiveRobust, alpha_from_latent, rho_exact, rho_safe
 from prgflow.losses.selfsupervised import SelfSupervisedLoss, patch_warp_matrix, warp_patch
 from prgflow.losses.shorthand import LossSpecError, PhotometricLoss, parse_loss
+from prgflow.losses.training_hook import build_training_loss
 from prgflow.losses.supervised import l2_norm_loss, supervised_loss
 from prgflow.losses.transforms import TRANSFORMS, cornerness, grey, harris_response, high_pass, shi_tomasi_response
 
@@ -34,6 +35,7 @@ __all__ = [
     "Robust",
     "SelfSupervisedLoss",
     "alpha_from_latent",
+    "build_training_loss",
     "charbonnier_distance",
     "cornerness",
     "distillation_loss",

@@ -23,6 +23,7 @@ from torch import nn
 from prgflow.data.pairs import PATCH_RATIO
 from prgflow.errors import InputError
 from prgflow.geometry import get_warp, rescale_normalised, warp_image
+from prgflow.losses.photometric import gaussian_kernel1d, separable_filter
 from prgflow.losses.shorthand import PhotometricLoss, parse_loss
 from prgflow.losses.supervised import resolve_block_weights
 
@@ -47,20 +48,60 @@ def split_stack(x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     return x[:, :c], x[:, c:]
 
 
+def range_penalty(h: torch.Tensor, bound: Sequence[float]) -> torch.Tensor:
+    """``E sum_j relu(|h_j| - bound_j)``: zero inside the training range ``+-gamma``, linear outside."""
+    b = torch.as_tensor(bound, dtype=h.dtype, device=h.device)
+    return torch.relu(h[:, : b.numel()].abs() - b).sum(dim=1).mean()
+
+
 class SelfSupervisedLoss(nn.Module):
-    """``sum_k w_k D(W(P1, h_k), P2)`` over the block predictions ``h_k`` (default: final only).
+    """``sum_k w_k [mean_sigma D(B_sigma W(P1, h_k), B_sigma P2) + lambda_r R_range(h_k)]`` (default: final block only).
 
     ``distance`` is a :class:`PhotometricLoss` or a shorthand string such as
     ``"SSIM(I) + 0.1*L1(C(I))"``.  ``forward(x, preds)`` takes the network
     input ``x`` ``[B, 2C, 128, 128]`` in [0, 1] and its predictions (one
     ``[B, 3]`` tensor or the list of per-block ones).
+
+    Two optional regularisers (the paper's ``lambda_i R_i``) against what we saw
+    go wrong on textured images: the photometric basin of the true warp is only
+    a few pixels wide, and a network that starts at the identity can instead
+    lower the loss by magnifying ``P1`` into a smooth blob (``|s|`` >> 1).
+
+    * ``blur_sigmas``: the distance is averaged over Gaussian-blurred copies
+      (``B_sigma``, sigma in px; 0 = unblurred), which widens the basin;
+    * ``range_bound`` / ``range_weight``: :func:`range_penalty` on predictions
+      outside the training range (labels never leave ``+-gamma``, so it is zero
+      at the truth).
+
+    Both are off by default (the paper's plain loss).
     """
 
-    def __init__(self, distance: PhotometricLoss | str, block_weights: Sequence[float] | None = None, ratio: float = PATCH_RATIO) -> None:
+    def __init__(
+        self,
+        distance: PhotometricLoss | str,
+        block_weights: Sequence[float] | None = None,
+        ratio: float = PATCH_RATIO,
+        blur_sigmas: Sequence[float] = (0.0,),
+        range_bound: Sequence[float] | None = None,
+        range_weight: float = 0.0,
+    ) -> None:
         super().__init__()
         self.distance = parse_loss(distance) if isinstance(distance, str) else distance
         self.block_weights = block_weights
         self.ratio = ratio
+        if not blur_sigmas or any(sg < 0 for sg in blur_sigmas):
+            raise InputError(f"blur_sigmas must be a non-empty list of sigmas >= 0, got {blur_sigmas}")
+        self.blur_sigmas = tuple(float(sg) for sg in blur_sigmas)
+        self.range_bound = None if range_bound is None else tuple(float(v) for v in range_bound)
+        self.range_weight = float(range_weight)
+
+    def photometric(self, p1: torch.Tensor, p2: torch.Tensor, h: torch.Tensor) -> torch.Tensor:
+        total = p1.new_zeros(())
+        for sigma in self.blur_sigmas:
+            a, b = (p1, p2) if sigma == 0 else (_blur(p1, sigma), _blur(p2, sigma))
+            warped, valid = warp_patch(a, h, self.ratio)
+            total = total + self.distance(warped, b, valid)
+        return total / len(self.blur_sigmas)
 
     def forward(self, x: torch.Tensor, preds: torch.Tensor | Sequence[torch.Tensor]) -> torch.Tensor:
         p1, p2 = split_stack(x)
@@ -68,6 +109,11 @@ class SelfSupervisedLoss(nn.Module):
         total = x.new_zeros(())
         for w, h in zip(resolve_block_weights(len(blocks), self.block_weights), blocks):
             if w:
-                warped, valid = warp_patch(p1, h, self.ratio)
-                total = total + w * self.distance(warped, p2, valid)
+                total = total + w * self.photometric(p1, p2, h)
+                if self.range_bound is not None and self.range_weight:
+                    total = total + w * self.range_weight * range_penalty(h, self.range_bound)
         return total
+
+
+def _blur(x: torch.Tensor, sigma: float) -> torch.Tensor:
+    return separable_filter(x, gaussian_kernel1d(sigma, int(3.5 * sigma + 0.5), x.dtype), padding="reflect")

@@ -160,3 +160,22 @@ def parse_transform(text: str) -> TransformExpr:
     from prgflow.losses.shorthand import parse_transform_expr
 
     return parse_transform_expr(text)
+
+
+# --- the network's input representation (paper Table "DiffInputs") ----------------------
+
+NETWORK_INPUTS = ("I", "G", "Z(I)", "Z(G)")
+
+
+def network_input(x: torch.Tensor, spec: str = "I") -> torch.Tensor:
+    """The stacked network input ``[B, 2C, H, W]`` in [0, 1] as representation ``spec``.
+
+    ``I`` and ``G`` leave ``x`` as it is (grey or RGB is already decided by the
+    channel count); ``Z(I)`` / ``Z(G)`` replace every channel by its high-pass
+    ``Z``, shifted by 0.5 so that a flat patch reads mid-grey as before.
+    """
+    if spec not in NETWORK_INPUTS:
+        raise InputError(f"unknown network input {spec!r}; use one of {NETWORK_INPUTS}")
+    if spec.startswith("Z"):
+        return 0.5 + high_pass(x)  # high_pass is per channel, so P1 and P2 stay apart
+    return x

@@ -1,0 +1,53 @@
+"""``prgflow experiments TABLE``: train what a paper table needs, evaluate, write Markdown/CSV (and plots)."""
+
+from __future__ import annotations
+
+import argparse
+import platform
+import shlex
+
+
+def _machine() -> str:
+    import os
+
+    import torch
+
+    gpu = "no GPU" if not torch.cuda.is_available() else torch.cuda.get_device_name(0)
+    return f"{os.cpu_count()}-core {platform.machine()} CPU, {gpu}"
+
+
+def _run(args: argparse.Namespace) -> int:
+    from prgflow.experiments.report import known_names, run_named
+    from prgflow.experiments.runner import Budget
+
+    if args.table == "list":
+        print("\n".join(known_names()))
+        return 0
+    budget = Budget(steps=args.budget_steps, batch_size=args.batch_size, lr=args.lr, source=args.source,
+                    eval_pairs=args.eval_pairs, threads=args.threads)
+    command = (f"prgflow experiments {shlex.quote(args.table)} --budget-steps {args.budget_steps} --batch-size {args.batch_size} "
+               f"--lr {args.lr:g} --eval-pairs {args.eval_pairs} --source {shlex.quote(args.source)} --threads {args.threads} "
+               f"--runs-dir {shlex.quote(args.runs_dir)} --out {shlex.quote(args.out)}")
+    names = known_names() if args.table == "all" else [args.table]
+    for name in names:
+        for path in run_named(name, budget, args.runs_dir, args.out, command, args.machine or _machine()):
+            print(path)
+    return 0
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> None:
+    from prgflow.experiments.runner import Budget
+
+    d = Budget()
+    p = subparsers.add_parser("experiments", help="reproduce a paper table (DiffWarping, DiffArchLarge, ..., AccCombined)")
+    p.add_argument("table", help="table name, 'all', or 'list' to print the names")
+    p.add_argument("--budget-steps", type=int, default=d.steps, help=f"training steps per run (default {d.steps})")
+    p.add_argument("--batch-size", type=int, default=d.batch_size, help=f"pairs per step (default {d.batch_size}; the paper: 32)")
+    p.add_argument("--lr", type=float, default=d.lr, help=f"Adam learning rate (default {d.lr:g}, the paper's)")
+    p.add_argument("--eval-pairs", type=int, default=d.eval_pairs, help=f"pairs per frozen set (default {d.eval_pairs}; full: 1000)")
+    p.add_argument("--source", default=d.source, help=f"training images (default {d.source})")
+    p.add_argument("--threads", type=int, default=d.threads, help="torch threads (default 1)")
+    p.add_argument("--runs-dir", default="runs/experiments", help="where runs are cached (default runs/experiments)")
+    p.add_argument("--out", default="docs/results", help="where tables and plots go (default docs/results)")
+    p.add_argument("--machine", default="", help="machine description written beside the results")
+    p.set_defaults(func=_run)
