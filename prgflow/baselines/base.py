@@ -13,6 +13,7 @@ Convention:
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import cv2
 import numpy as np
@@ -30,6 +31,17 @@ class BaselineCard:
     paper_name: str  # the row of the paper's TradMethods table ("" if not in it)
     algorithm: str  # what runs here, in words (OpenCV functions named)
     substitute: str = ""  # non-empty when the paper's method is unavailable: why and what stands in
+
+
+@lru_cache(maxsize=8)
+def hanning_window(height: int, width: int) -> np.ndarray:
+    return cv2.createHanningWindow((width, height), cv2.CV_32F)
+
+
+def phase_correlation_shift(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, float]:
+    """Global shift ``(dx, dy)`` px of ``b``'s content relative to ``a`` (Hanning-windowed) and the peak response."""
+    (dx, dy), resp = cv2.phaseCorrelate(a.astype(np.float32), b.astype(np.float32), hanning_window(*a.shape[:2]))
+    return np.array([dx, dy]), float(resp)
 
 
 def as_grey_patch(patch: np.ndarray, which: str = "patch") -> np.ndarray:

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from prgflow.baselines.base import NAN3, Baseline, BaselineCard
+from prgflow.baselines.base import NAN3, Baseline, BaselineCard, phase_correlation_shift
 from prgflow.baselines.fit import PATCH_CENTRE, pixel_model_to_label
 
 
@@ -59,15 +59,11 @@ class ECCBaseline(Baseline):
 
     def __init__(self, cfg: ECCConfig = ECCConfig()) -> None:
         self.cfg = cfg
-        self._windows: dict[tuple[int, int], np.ndarray] = {}
 
     def _initial(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         w = np.eye(3)
         if self.cfg.translation_prior:
-            if a.shape not in self._windows:
-                self._windows[a.shape] = cv2.createHanningWindow((a.shape[1], a.shape[0]), cv2.CV_32F)
-            (dx, dy), _ = cv2.phaseCorrelate(a, b, self._windows[a.shape])
-            w[0, 2], w[1, 2] = dx, dy
+            w[:2, 2] = phase_correlation_shift(a, b)[0]
         return w
 
     def estimate_grey(self, g1: np.ndarray, g2: np.ndarray) -> np.ndarray:

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from prgflow.baselines.base import NAN3, Baseline, BaselineCard
+from prgflow.baselines.base import NAN3, Baseline, BaselineCard, hanning_window, phase_correlation_shift
 from prgflow.baselines.fit import PATCH_CENTRE, pixel_model_to_label
 
 
@@ -54,13 +54,7 @@ class FourierMellinBaseline(Baseline):
 
     def __init__(self, cfg: FourierMellinConfig = FourierMellinConfig()) -> None:
         self.cfg = cfg
-        self._cache: dict[tuple[int, int], tuple[np.ndarray, np.ndarray]] = {}
-
-    def _window_and_filter(self, shape: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
-        if shape not in self._cache:
-            win = cv2.createHanningWindow((shape[1], shape[0]), cv2.CV_32F)
-            self._cache[shape] = (win, _highpass(shape[0])[:, : shape[1]] if shape[0] == shape[1] else None)
-        return self._cache[shape]
+        self._highpass: dict[int, np.ndarray] = {}
 
     def _log_polar_magnitude(self, g: np.ndarray, win: np.ndarray, hp: np.ndarray) -> np.ndarray:
         f = np.fft.fftshift(np.abs(np.fft.fft2(g * win))).astype(np.float32) * hp
@@ -86,7 +80,8 @@ class FourierMellinBaseline(Baseline):
         a, b = g1.astype(np.float32), g2.astype(np.float32)
         if a.std() < self.cfg.min_std or b.std() < self.cfg.min_std:
             return NAN3
-        win, hp = self._window_and_filter(a.shape)
+        win = hanning_window(*a.shape)
+        hp = self._highpass.setdefault(a.shape[0], _highpass(a.shape[0]))
         lp2 = self._log_polar_magnitude(b, win, hp)
         m = self.cfg.n_rho / np.log(a.shape[0] / 2.0)  # columns per unit of log radius
         zoom, a_zoomed = 1.0, a
@@ -97,7 +92,7 @@ class FourierMellinBaseline(Baseline):
                 return NAN3
             zoom *= float(np.exp(-d_rho / m))  # spectrum shrinks by 1/zoom: shift of -log(zoom)
             a_zoomed = self._zoom(a, zoom)
-        (tx, ty), resp_t = cv2.phaseCorrelate(a_zoomed, b, win)
+        (tx, ty), resp_t = phase_correlation_shift(a_zoomed, b)
         if resp_t < self.cfg.min_response:
             return NAN3
         return pixel_model_to_label(zoom - 1.0, np.array([tx, ty]))

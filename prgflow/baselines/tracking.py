@@ -24,7 +24,7 @@ from typing import Callable
 import cv2
 import numpy as np
 
-from prgflow.baselines.base import NAN3, Baseline, BaselineCard
+from prgflow.baselines.base import NAN3, Baseline, BaselineCard, phase_correlation_shift
 from prgflow.baselines.fit import RansacConfig, ransac_pseudo_similarity
 
 
@@ -61,14 +61,6 @@ class TrackingBaseline(Baseline):
         self.card = card
         self.detector = detector
         self.cfg = cfg
-        self._windows: dict[tuple[int, int], np.ndarray] = {}
-
-    def _translation_prior(self, g1: np.ndarray, g2: np.ndarray) -> np.ndarray:
-        shape = g1.shape
-        if shape not in self._windows:
-            self._windows[shape] = cv2.createHanningWindow((shape[1], shape[0]), cv2.CV_32F)
-        (dx, dy), _ = cv2.phaseCorrelate(g1.astype(np.float32), g2.astype(np.float32), self._windows[shape])
-        return np.array([dx, dy], dtype=np.float32)
 
     def estimate_grey(self, g1: np.ndarray, g2: np.ndarray) -> np.ndarray:
         cfg = self.cfg
@@ -81,7 +73,7 @@ class TrackingBaseline(Baseline):
             criteria=(cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 30, 0.01),
         )
         p1 = x1.reshape(-1, 1, 2)
-        guess = p1 + self._translation_prior(g1, g2) if cfg.translation_prior else p1.copy()
+        guess = p1 + phase_correlation_shift(g1, g2)[0].astype(np.float32) if cfg.translation_prior else p1.copy()
         x2, st, _ = cv2.calcOpticalFlowPyrLK(g1, g2, p1, guess, flags=cv2.OPTFLOW_USE_INITIAL_FLOW, **lk)
         back, st_b, _ = cv2.calcOpticalFlowPyrLK(g2, g1, x2, None, **lk)
         fb = np.linalg.norm(back.reshape(-1, 2) - x1, axis=1)

@@ -3,9 +3,10 @@
 Each baseline sees the grey patches of ``gamma1-clean``, ``gamma1-da``,
 ``gamma2-clean``, ``gamma2-da`` (:func:`prgflow.data.frozen_set`); errors are
 :func:`prgflow.metrics.summarize` of its predictions (NaN = no estimate =
-failure).  Time is wall-clock per pair of ``estimate`` alone (grey conversion
-of the set excluded), with OpenCV and PyTorch held to one thread, as the
-paper's single-threaded timings.
+failure).  Time per pair of ``estimate`` alone (grey conversion of the set
+excluded), with OpenCV and PyTorch held to one thread, as the paper's
+single-threaded timings: ``ms_per_pair`` is the CPU time of the calling thread
+(robust on a shared machine), ``ms_wall_per_pair`` the wall-clock time.
 """
 
 from __future__ import annotations
@@ -61,7 +62,8 @@ class BenchRow:
     failure_threshold_px: float
     no_estimate_rate: float
     accuracy: float  # paper Eq. (Acc) against the identity errors of the same set
-    ms_per_pair: float
+    ms_per_pair: float  # CPU time of the (only) thread
+    ms_wall_per_pair: float
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -80,16 +82,16 @@ class _SingleThreaded:
         torch.set_num_threads(self._torch)
 
 
-def predict_set(method: str, p1: np.ndarray, p2: np.ndarray) -> tuple[np.ndarray, float]:
-    """Predictions ``[N, 3]`` of one baseline and its mean milliseconds per pair."""
+def predict_set(method: str, p1: np.ndarray, p2: np.ndarray) -> tuple[np.ndarray, float, float]:
+    """Predictions ``[N, 3]`` of one baseline, its CPU and wall milliseconds per pair."""
     baseline = get_baseline(method)
     out = np.empty((len(p1), 3))
     with _SingleThreaded():
-        start = time.perf_counter()
+        start, start_cpu = time.perf_counter(), time.thread_time()
         for i in range(len(p1)):
             out[i] = baseline.estimate(p1[i], p2[i])
-        elapsed = time.perf_counter() - start
-    return out, 1e3 * elapsed / max(len(p1), 1)
+        cpu, wall = time.thread_time() - start_cpu, time.perf_counter() - start
+    return out, 1e3 * cpu / max(len(p1), 1), 1e3 * wall / max(len(p1), 1)
 
 
 def run_classical(cfg: ClassicalBenchConfig) -> list[BenchRow]:
@@ -107,7 +109,7 @@ def run_classical(cfg: ClassicalBenchConfig) -> list[BenchRow]:
             p1, p2 = fs.inputs(grey=True)
             ident = summarize(np.zeros_like(fs.labels), fs.labels, cfg.failure_threshold_px)
             for method in cfg.methods:
-                pred, ms = predict_set(method, p1, p2)
+                pred, ms, ms_wall = predict_set(method, p1, p2)
                 s = summarize(pred, fs.labels, cfg.failure_threshold_px)
                 card = cards[method]
                 log.info("%s %s: E_scale %.2f E_trans %.2f fail %.3f, %.2f ms", fs.name, method, s.e_scale, s.e_trans, s.failure_rate, ms)
@@ -119,19 +121,10 @@ def run_classical(cfg: ClassicalBenchConfig) -> list[BenchRow]:
                         substitute=card.substitute,
                         gamma=gamma,
                         da=da,
-                        n=s.n,
-                        e_scale=s.e_scale,
-                        e_trans=s.e_trans,
-                        e_trans_true_px=s.e_trans_true_px,
-                        e_scale_mean=s.e_scale_mean,
-                        e_trans_mean=s.e_trans_mean,
-                        e_scale_p90=s.e_scale_p90,
-                        e_trans_p90=s.e_trans_p90,
-                        failure_rate=s.failure_rate,
-                        failure_threshold_px=s.failure_threshold_px,
-                        no_estimate_rate=s.no_estimate_rate,
                         accuracy=accuracy(s.e_scale, s.e_trans, ident.e_scale, ident.e_trans),
                         ms_per_pair=ms,
+                        ms_wall_per_pair=ms_wall,
+                        **s.as_dict(),
                     )
                 )
     return rows

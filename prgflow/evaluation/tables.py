@@ -112,7 +112,7 @@ def trad_methods_markdown(rows: Sequence[BenchRow], header: Sequence[str] = ()) 
         "E_scale, E_trans: medians in paper px (E_scale = |ds| x 90.5, E_trans = 64 |dt|); "
         "`fail` = the median pair has no estimate. "
         f"Failures: share of pairs with E_scale + E_trans > {threshold:g} paper px or no estimate. "
-        "ms/pair: mean of the clean and DA sets, one thread. (*) = the paper's method is unavailable, a stand-in ran. "
+        "ms/pair: CPU time of one thread, mean of the clean and DA sets. (*) = the paper's method is unavailable, a stand-in ran. "
         f"Paper columns: {paper['source']}, {paper['units']}; copied, not measured here.",
         "",
     ]
