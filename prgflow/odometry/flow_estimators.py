@@ -17,7 +17,7 @@ from typing import Callable, Protocol
 
 import numpy as np
 
-from prgflow.errors import PRGFlowError, RegistryError
+from prgflow.errors import RegistryError
 from prgflow.flightlog import FlightLog
 from prgflow.odometry.derotate import PatchGeometry
 from prgflow.odometry.px4flow import PX4FlowMatcher
@@ -85,7 +85,7 @@ def _pretrained_names() -> list[str]:
         from prgflow.estimator import Estimator
     except ImportError:
         return []
-    return list(Estimator.list_pretrained())
+    return [m["name"] if isinstance(m, dict) else str(m) for m in Estimator.list_pretrained()]
 
 
 def available_estimators() -> dict[str, list[str]]:
@@ -103,10 +103,7 @@ def build_flow_estimator(name: str, log: FlightLog | None = None) -> FlowEstimat
     if name in _pretrained_names() or name.endswith((".safetensors", ".pt")):
         from prgflow.estimator import Estimator
 
-        try:
-            return PatchEstimator(Estimator.from_pretrained(name), name, batched=True)
-        except PRGFlowError:
-            raise
+        return PatchEstimator(Estimator.from_pretrained(name), name, batched=True)
     avail = available_estimators()
     listing = "; ".join(f"{k}: {', '.join(v) if v else '(none installed)'}" for k, v in avail.items())
     raise RegistryError(f"no flow estimator {name!r} is installed; available -> {listing}")

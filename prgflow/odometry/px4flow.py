@@ -33,7 +33,7 @@ class PX4FlowConfig:
     binning: int = 2  # 128 px patch -> 64 x 64, the board's image size
     tile: int = 8  # block side (board: 8)
     blocks: int = 5  # blocks per side (board: 5 x 5)
-    radius: int = 12  # search radius in binned px (board: 4)
+    radius: int = 16  # search radius in binned px (board: 4): 32 patch px, the fastest simulated motion is ~30
     min_texture: float = 2.0  # mean |gradient| of a block (grey levels) below which it is skipped
     min_blocks: int = 3
 

@@ -1,0 +1,128 @@
+"""``prgflow fly``: simulate (or read) a flight, run the odometry, print the paper's Table "TrajEval".
+
+Thin layer: arguments -> :class:`PipelineConfig` + :func:`evaluate_flight`;
+then the table, TUM files (``evo_ape tum gt.txt est.txt`` reads them), a plot
+and, with ``--json``, machine-readable rows.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import os
+
+import numpy as np
+
+from prgflow.io_utils import write_json_atomic, write_text_atomic
+from prgflow.odometry.derotate import PatchGeometry
+from prgflow.odometry.flights import PAPER_TRAJEVAL, FlightRun, evaluate_flight
+from prgflow.odometry.flow_estimators import DEFAULT_ESTIMATOR, build_flow_estimator
+from prgflow.odometry.pipeline import Z_SOURCES, PipelineConfig
+from prgflow.trajectory.align import ALIGNERS
+from prgflow.trajectory.tum import Trajectory, write_tum
+
+TRAJECTORIES = ("circle", "moon", "line", "figure8", "square")
+log_ = logging.getLogger(__name__)
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser(
+        "fly", help="simulate a flight, run the odometry, print trajectory errors (the paper's Table TrajEval)",
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("--trajectory", default="circle", choices=TRAJECTORIES, help="simulated shape (default circle)")
+    p.add_argument("--all", action="store_true", help="fly all five trajectories; the table gets the paper's numbers beside ours")
+    p.add_argument("--log", metavar="PATH", help="read a EuRoC/ASL flight folder instead of simulating")
+    p.add_argument("--estimator", nargs="+", default=[DEFAULT_ESTIMATOR], metavar="NAME",
+                   help="flow estimator(s): a pretrained network, a classical baseline (fft, surf, ...), px4flow, oracle; "
+                        "several names give one side-by-side table")
+    p.add_argument("--every", type=int, default=4, help="frames between estimates (default 4, as the paper)")
+    p.add_argument("--alignment", default="posyaw", choices=ALIGNERS.names(), help="trajectory alignment (default posyaw)")
+    p.add_argument("--camera-noise", action="store_true", help="simulate camera noise (blur, noise, exposure)")
+    p.add_argument("--both-noise", action="store_true", help="run each flight without and with camera noise")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--duration", type=float, default=None, help="cut simulated flights to this many seconds")
+    p.add_argument("--z-source", default="auto", choices=Z_SOURCES, help="vertical position from the zoom or the altimeter")
+    p.add_argument("--refine-passes", type=int, default=2, help="attitude passes with the flow's acceleration removed (0 = plain Madgwick)")
+    p.add_argument("--downscale", type=int, default=2, help="network patch = centre (128 * downscale) px of the frame, downscaled")
+    p.add_argument("--out", default=os.path.join("prgflow-out", "fly"), help="folder for TUM files and plots")
+    p.add_argument("--json", metavar="PATH", help="write the rows as JSON")
+    p.add_argument("--no-plot", action="store_true")
+    p.set_defaults(func=run)
+
+
+def _flights(args: argparse.Namespace):
+    if args.log:
+        from prgflow.simulation import read_euroc
+
+        yield os.path.basename(os.path.normpath(args.log)), False, read_euroc(args.log)
+        return
+    from prgflow.simulation import simulate_flight
+
+    noises = (False, True) if args.both_noise else (args.camera_noise,)
+    for traj in TRAJECTORIES if args.all else (args.trajectory,):
+        for noise in noises:
+            yield traj, noise, simulate_flight(traj, seed=args.seed, camera_noise=noise, duration=args.duration)
+
+
+def _save(run: FlightRun, out: str, plot: bool) -> None:
+    tag = f"{run.trajectory}-{run.estimator.replace('/', '_')}{'-noise' if run.camera_noise else ''}"
+    res = run.result
+    ok = np.isfinite(run.gt_at_est).all(axis=1)
+    write_tum(os.path.join(out, f"{tag}-est.txt"), Trajectory(res.t, res.pos, res.quat))
+    gt_q = np.tile([1.0, 0, 0, 0], (int(ok.sum()), 1))  # positions are what is evaluated here
+    write_tum(os.path.join(out, f"{tag}-gt.txt"), Trajectory(res.t[ok], run.gt_at_est[ok], gt_q))
+    if plot:
+        from prgflow.trajectory.plot import plot_trajectory
+
+        e = run.errors
+        title = f"{tag}: RMSE {e.rmse_m:.3f} m of {e.length_m:.2f} m ({e.alignment})"
+        plot_trajectory(os.path.join(out, f"{tag}.png"), res.t[ok], run.alignment.apply(res.pos[ok]), run.gt_at_est[ok], title)
+
+
+def format_table(rows: list[dict], with_paper: bool) -> str:
+    head = f"{'Trajectory':<10} {'Estimator':<20} {'noise':<5} {'X':>6} {'Y':>6} {'Z':>6} {'RMSE':>6} {'%len':>5} {'Length':>7} {'fps':>7}"
+    if with_paper:
+        head += f" | {'paper X':>7} {'Y':>5} {'Z':>5} {'RMSE':>5} {'Length':>6}"
+    lines = [head, "-" * len(head)]
+    for r in rows:
+        line = (f"{r['trajectory']:<10} {r['estimator'][:20]:<20} {'yes' if r['camera_noise'] else 'no':<5} "
+                f"{r['err_x_m']:6.3f} {r['err_y_m']:6.3f} {r['err_z_m']:6.3f} {r['rmse_m']:6.3f} "
+                f"{r['rmse_pct_of_length']:5.2f} {r['length_m']:7.2f} {r['frames_per_s']:7.0f}")
+        if with_paper and r["trajectory"] in PAPER_TRAJEVAL:
+            px, py, pz, pr, pl = PAPER_TRAJEVAL[r["trajectory"]]
+            line += f" | {px:7.2f} {py:5.2f} {pz:5.2f} {pr:5.2f} {pl:6.2f}"
+        lines.append(line)
+    lines.append("Errors in metres after alignment: X/Y/Z mean absolute, RMSE of the 3-D error; fps = input frames/s of the "
+                 "pipeline (frame rendering excluded)." + (" Paper columns: the paper's real flights (Table TrajEval)." if with_paper else ""))
+    return "\n".join(lines)
+
+
+def run(args: argparse.Namespace) -> int:
+    import torch
+
+    torch.set_num_threads(max(1, min(4, os.cpu_count() or 1)))
+    config = PipelineConfig(every=args.every, z_source=args.z_source, refine_passes=args.refine_passes,
+                            geometry=PatchGeometry(downscale=args.downscale))
+    estimators = {}
+    for name in args.estimator:  # resolve names before any flight is simulated, to fail fast
+        estimators[name] = build_flow_estimator(name, None) if name != "oracle" else None
+    rows = []
+    os.makedirs(args.out, exist_ok=True)
+    for traj, noise, log in _flights(args):
+        for name in args.estimator:
+            est = estimators[name] or build_flow_estimator(name, log)
+            run_ = evaluate_flight(log, est, config, args.alignment, trajectory=traj, camera_noise=noise)
+            _save(run_, args.out, plot=not args.no_plot)
+            rows.append(run_.row())
+            print(format_table([rows[-1]], with_paper=False).splitlines()[-2], flush=True)
+    table = format_table(rows, with_paper=args.all or any(r["trajectory"] in PAPER_TRAJEVAL for r in rows))
+    print()
+    print(table)
+    write_text_atomic(os.path.join(args.out, "table.txt"), table + "\n")
+    if args.json:
+        write_json_atomic(args.json, {"config": {"every": args.every, "alignment": args.alignment, "seed": args.seed,
+                                                 "z_source": args.z_source, "refine_passes": args.refine_passes,
+                                                 "downscale": args.downscale}, "rows": rows})
+    print(f"TUM files and plots in {args.out} (check with: evo_ape tum <traj>-gt.txt <traj>-est.txt)")
+    return 0
