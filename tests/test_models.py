@@ -126,8 +126,8 @@ def test_ic_block_sees_p1_warped_by_current_estimate():
     x = torch.cat([img, img], dim=1)
     with torch.no_grad():
         model(x)
-    warped = seen["x"][0, 0] + 0.5  # blocks see x - 0.5
-    cols = torch.nonzero(warped > 0.5)[:, 1].float()
+    warped = seen["x"][0, 0]  # blocks see standardised patches: the square is the bright part
+    cols = torch.nonzero(warped > warped.mean() + warped.std())[:, 1].float()
     # one crop-normalised unit is 150 px, the patch is cut from the crop without resizing
     assert abs(cols.mean().item() - (43.5 + 10.0)) < 0.6
 

@@ -23,6 +23,7 @@ SUBCOMMANDS: dict[str, str] = {
     "estimate": "prgflow.cli.estimate",
     "models": "prgflow.cli.models",
     "train": "prgflow.cli.train",
+    "publish": "prgflow.cli.publish",
     "eval": "prgflow.cli.evaluate",
     "bench": "prgflow.cli.bench",
     "export": "prgflow.cli.export",

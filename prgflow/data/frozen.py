@@ -82,7 +82,7 @@ def frozen_set(
         raise InputError(f"a frozen set needs at least one pair, not n={n}")
     src = build_source(source)
     images = []
-    for i in range(len(src)) if len(src) < 1000 else range(64):
+    for i in range(len(src)) if len(src) < 1000 else range(min(64, n)):
         img = src.load(i)
         if img is not None:
             images.append(img)

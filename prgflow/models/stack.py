@@ -59,6 +59,17 @@ class PRGFlowNet(nn.Module):
         top = h[:, :2, :] * scale
         return torch.cat([top, h[:, 2:, :]], dim=1)
 
+    def _standardise(self, x: torch.Tensor) -> torch.Tensor:
+        # each patch to zero mean, unit variance (over its pixels and channels): the
+        # blocks become blind to brightness/contrast offsets between P1 and P2 (an
+        # addition to the paper, which fed raw intensities)
+        c = self.in_channels
+        b = x.shape[0]
+        parts = x.reshape(b, 2, c, *x.shape[2:])
+        mean = parts.mean(dim=(2, 3, 4), keepdim=True)
+        std = parts.std(dim=(2, 3, 4), keepdim=True)
+        return ((parts - mean) / (std + 1e-3)).reshape_as(x)
+
     def forward(self, x: torch.Tensor) -> list[torch.Tensor]:
         c = self.in_channels
         p1, p2 = x[:, :c], x[:, c:]
@@ -70,7 +81,7 @@ class PRGFlowNet(nn.Module):
                 inp = torch.cat([p1_warped, p2], dim=1)
             else:
                 inp = x
-            increment = BLOCK_KINDS[kind].increment_matrix(block(inp - 0.5))
+            increment = BLOCK_KINDS[kind].increment_matrix(block(self._standardise(inp)))
             h = increment @ h  # dH @ H (affine: H[2, 2] stays 1)
             preds.append(self._vector(h))
         return preds

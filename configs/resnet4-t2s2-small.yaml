@@ -1,0 +1,25 @@
+# Shipped model resnet4-t2s2-small: re-train from scratch with
+#   prgflow train configs/resnet4-t2s2-small.yaml            (add --resume to continue)
+# Trained here on the embedded corpus (train split photographs + procedural images)
+# on a 2-core CPU; with a GPU, raise max_steps (the paper trained 100 COCO epochs).
+arch: resnet
+size: small
+warps: "Tx2,Sx2"
+grey: true
+source: "embedded:train+procedural"
+val_source: "procedural-val"
+gamma: gamma1
+da_strength: 0.0
+batch_size: 32
+lr: 0.001
+lr_schedule: cosine
+warmup_steps: 200
+steps_per_epoch: 500
+max_steps: 6000
+max_minutes: 0
+early_stopping_patience: 1000
+checkpoint_every: 100
+log_every: 20
+seed: 0
+threads: 1
+out_dir: runs/resnet4-t2s2-small
