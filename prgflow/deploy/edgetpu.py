@@ -77,8 +77,10 @@ def report_from_onnx(model_name: str, onnx_path: str) -> EdgeTPUReport:
                 notes.append("grouped (non-depthwise) convolution: no Edge TPU mapping is documented")
     for vi in m.graph.value_info:
         dims = [d.dim_value for d in vi.type.tensor_type.shape.dim]
-        if len(dims) > 4 or sum(d > 1 for d in dims[1:]) > 3:
+        if sum(d > 1 for d in dims) > 3:
             notes.append(f"tensor of shape {dims}: more than 3 non-unit dimensions (e.g. a channel shuffle)")
+        elif any(d > 1 for d in dims[:-3]):
+            notes.append(f"tensor of shape {dims}: a non-unit dimension outside the 3 innermost (e.g. a 5-D reshape)")
     return EdgeTPUReport(model_name, "onnx-mapped", unsupported_tflite(mapped), tuple(sorted(set(notes))))
 
 

@@ -63,13 +63,18 @@ def _separable(img, a, tx, ty, u, v, jx, jy) -> torch.Tensor:
 
 
 class DeployNet(nn.Module):
-    """Re-implements ``PRGFlowNet.forward`` on warp parameters; returns the last block's ``[B, 3]``."""
+    """Re-implements ``PRGFlowNet.forward`` on warp parameters; returns the last block's ``[B, 3]``.
+
+    Tests and every export check it against the network's own forward, so a
+    change of ``PRGFlowNet`` that this rewrite misses fails loudly.
+    """
 
     def __init__(self, net: nn.Module) -> None:
         super().__init__()
         kinds = tuple(getattr(net, "kinds", ()))
         if not kinds or any(k not in SEPARABLE_KINDS for k in kinds):
             raise DeployError(f"separable warping needs T/S/PS blocks only, this stack has {kinds}; export with warp='gridsample'")
+        self.net = net  # its blocks and its input normalisation are reused, not copied
         self.blocks = net.blocks
         self.kinds = kinds
         self.c = int(net.in_channels)
@@ -78,6 +83,10 @@ class DeployNet(nn.Module):
         # constant grids as buffers: no arange in the graph (TFLite has no IOTA kernel)
         self.register_buffer("u", pixel_centres(128), persistent=False)
         self.register_buffer("j", torch.arange(128, dtype=torch.float32), persistent=False)
+
+    def block_input(self, inp: torch.Tensor) -> torch.Tensor:
+        # the network's own per-block input normalisation (PRGFlowNet._standardise)
+        return self.net._standardise(inp)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         c = self.c
@@ -92,7 +101,7 @@ class DeployNet(nn.Module):
                 inp = torch.cat([warped, p2], dim=1)
             else:
                 inp = x
-            d = block(inp - 0.5)
+            d = block(self.block_input(inp))
             if kind == "T":  # dH = [[1, 0, d0], [0, 1, d1]]
                 tx, ty = tx + d[:, 0], ty + d[:, 1]
             elif kind == "S":  # dH = diag(1 + d0, 1 + d0, 1)

@@ -1,0 +1,189 @@
+"""Deployment: separable warp vs grid_sample, export parity, int8, runtimes, Edge TPU check, benchmark."""
+
+import os
+import time
+
+import numpy as np
+import pytest
+import torch
+
+from prgflow.deploy.edgetpu import report_from_onnx
+from prgflow.deploy.graph import DeployNet, separable_warp
+from prgflow.deploy.loading import FinalPrediction, LoadedModel
+from prgflow.deploy.onnx_export import ExportConfig, export_onnx, op_types
+from prgflow.deploy.quantize import PairCalibrationReader, QuantConfig, calibration_batches, quantize_model
+from prgflow.deploy.runtimes import RUNTIMES, RuntimeConfig, network_input, ort_runner
+from prgflow.deploy.speed import SpeedConfig, run_speed, time_call
+from prgflow.deploy.sweeps import vanilla_ps1
+from prgflow.errors import DeployError, InputError, RegistryError
+from prgflow.geometry.image_warp import warp_image
+from prgflow.models import create_model
+from prgflow.models.budget import Widths
+
+torch.set_num_threads(1)
+
+
+def tiny(arch="vanilla", warps="Tx2,Sx2", ic=True, seed=0):
+    """A small PRGFlow stack whose block heads are re-drawn so that the warps between blocks are not identities."""
+    torch.manual_seed(seed)
+    net = create_model(arch, "small", warps, widths=Widths(4, 8), inverse_compositional=ic).eval()
+    with torch.no_grad():
+        for blk in net.blocks:
+            for p in blk.parameters():
+                if p.ndim == 2 and p.shape[0] <= 3:  # the last FC of each block
+                    p.normal_(0, 0.3)
+    return net
+
+
+def test_separable_warp_equals_grid_sample():
+    g = torch.Generator().manual_seed(1)
+    img = torch.rand(5, 2, 128, 128, generator=g)
+    a = 1 + 0.3 * (torch.rand(5, generator=g) - 0.5)
+    tx, ty = torch.rand(5, generator=g) - 0.5, torch.rand(5, generator=g) - 0.5
+    H = torch.zeros(5, 3, 3)
+    H[:, 0, 0] = H[:, 1, 1] = a
+    H[:, 0, 2], H[:, 1, 2], H[:, 2, 2] = tx, ty, 1
+    ref, _ = warp_image(img, H)
+    assert torch.allclose(separable_warp(img, a, tx, ty), ref, atol=1e-5)
+
+
+def test_separable_warp_moves_content_by_whole_pixels():
+    img = torch.rand(1, 1, 128, 128)
+    out = separable_warp(img, torch.ones(1), torch.tensor([3 * 2 / 128]), torch.zeros(1))  # 3 px right
+    assert torch.allclose(out[..., 3:], img[..., :-3], atol=1e-5) and out[..., :3].abs().max() < 1e-6
+
+
+@pytest.mark.parametrize("warps,ic", [("Tx2,Sx2", True), ("PSx4", True), ("Sx1,Tx1", True), ("Tx2,Sx2", False)])
+def test_deploy_graph_reproduces_the_network(warps, ic):
+    net = tiny(warps=warps, ic=ic)
+    x = torch.rand(3, 2, 128, 128)
+    with torch.no_grad():
+        ref = net(x)[-1]
+        got = DeployNet(net)(x)
+    assert ref.abs().max() > 0.01  # the warps are not identities
+    assert torch.allclose(got, ref, atol=1e-5)
+
+
+def test_export_dynamic_and_static_with_parity(tmp_path):
+    net = tiny()
+    rep = export_onnx(net, str(tmp_path / "d.onnx"), 1, ExportConfig(dynamic_batch=True))
+    assert rep.parity_max_abs < 1e-4 and "MatMul" in rep.op_types and "GridSample" not in rep.op_types
+    rep = export_onnx(net, str(tmp_path / "g.onnx"), 1, ExportConfig(dynamic_batch=False, batch=2, warp="gridsample"))
+    assert "GridSample" in rep.op_types and rep.parity_max_abs < 1e-4
+    # the static graph refuses another batch size through ONNX Runtime, the runner re-chunks
+    x = np.random.default_rng(0).random((5, 2, 128, 128), dtype=np.float32)
+    with torch.no_grad():
+        ref = net(torch.from_numpy(x))[-1].numpy()
+    assert np.abs(ort_runner("g", str(tmp_path / "g.onnx"), RuntimeConfig(), "")(x) - ref).max() < 1e-4
+    with pytest.raises(InputError, match="GridSample"):
+        export_onnx(net, str(tmp_path / "old.onnx"), 1, ExportConfig(opset=13))
+
+
+def test_calibration_reader_draws_training_pairs():
+    batches = calibration_batches(1, QuantConfig(n_pairs=10, batch=4))
+    assert sum(len(b) for b in batches) >= 10 and batches[0].shape == (4, 2, 128, 128)
+    assert batches[0].dtype == np.float32 and 0 <= batches[0].min() and batches[0].max() <= 1 and batches[0].std() > 0.01
+    r = PairCalibrationReader("x", batches)
+    first = r.get_next()["x"]
+    while r.get_next() is not None:
+        pass
+    r.rewind()
+    assert np.array_equal(r.get_next()["x"], first)
+    with pytest.raises(InputError):
+        calibration_batches(1, QuantConfig(n_pairs=0))
+
+
+def test_int8_is_per_channel_qdq_and_close_to_fp32(tmp_path):
+    import onnx
+
+    net = tiny()
+    fp32 = str(tmp_path / "m.onnx")
+    export_onnx(net, fp32, 1)
+    q = quantize_model(fp32, 1, QuantConfig(n_pairs=32, batch=16), str(tmp_path / "m.int8.onnx"))
+    ops = op_types(q)
+    assert ops["QuantizeLinear"] > 0 and ops["DequantizeLinear"] > 0 and "GridSample" not in ops
+    g = onnx.load(q).graph
+    conv_w_scales = [i for i in g.initializer if i.name.endswith("_scale") and len(i.dims) == 1 and i.dims[0] > 1]
+    assert conv_w_scales, "weights should carry one scale per output channel"
+    x = network_input(*_frozen_inputs(64))
+    a = ort_runner("a", fp32, RuntimeConfig(), "")(x)
+    b = ort_runner("b", q, RuntimeConfig(), "")(x)
+    # in paper px (scale x 90.5, translation x 64): int8 moves no prediction by half a pixel
+    assert np.abs(a - b)[:, 0].max() * 90.5 < 0.5 and np.abs(a - b)[:, 1:].max() * 64 < 0.5
+    with pytest.raises(InputError):
+        quantize_model(fp32, 1, QuantConfig(quant_format="fp4"), str(tmp_path / "x.onnx"))
+    with pytest.raises(DeployError):
+        quantize_model(str(tmp_path / "none.onnx"), 1, QuantConfig(), str(tmp_path / "x.onnx"))
+
+
+def _frozen_inputs(n):
+    from prgflow.data import frozen_set
+
+    return frozen_set("gamma1-clean", n=n).inputs(grey=True)
+
+
+def test_every_fp32_runtime_agrees_with_torch(tmp_path):
+    model = LoadedModel(tiny(), "tiny", 1, pretrained=False)
+    x = network_input(*_frozen_inputs(4))
+    cfg = RuntimeConfig(workdir=str(tmp_path))
+    ref = RUNTIMES.get("torch")(model, cfg)(x)
+    for name in ("ort-fp32", "ort-fp32-gridsample"):
+        assert np.abs(RUNTIMES.get(name)(model, cfg)(x) - ref).max() < 1e-4, name
+    with pytest.raises(InputError):
+        RUNTIMES.get("torch")(model, cfg)(x[:, :, :64])
+    with pytest.raises(RegistryError):
+        RUNTIMES.get("tensorrt")
+
+
+def test_edgetpu_report_flags_the_warp_and_the_channel_shuffle(tmp_path):
+    export_onnx(tiny(), str(tmp_path / "v.onnx"), 1, ExportConfig(dynamic_batch=False, warp="gridsample"))
+    rep = report_from_onnx("v", str(tmp_path / "v.onnx"))
+    assert any(k.startswith("GridSample") for k in rep.unsupported)
+    assert not any("more than 3" in n for n in rep.notes)
+    export_onnx(tiny("shufflenet"), str(tmp_path / "s.onnx"), 1, ExportConfig(dynamic_batch=False))
+    rep = report_from_onnx("s", str(tmp_path / "s.onnx"))
+    assert any("non-unit dimensions" in n for n in rep.notes)
+
+
+def test_time_call_measures_a_known_delay():
+    t = time_call(lambda: time.sleep(0.004), warmup=1, repeats=3, round_s=0.02)
+    assert 3.9 < t.median_ms < 20 and t.p10_ms <= t.median_ms <= t.p90_ms
+    with pytest.raises(InputError):
+        time_call(lambda: None, warmup=0, repeats=0, round_s=0.1)
+
+
+def test_speed_rows_are_consistent(tmp_path):
+    cfg = SpeedConfig(models=("vanilla:small:Tx2,Sx2",), runtimes=("ort-fp32",), threads=(1,), batches=(1, 4), warmup=1,
+                      repeats=2, round_s=0.01, baselines=("identity",), workdir=str(tmp_path))
+    rows = run_speed(cfg)
+    deep = [r for r in rows if r["kind"] == "deep"]
+    assert {r["batch"] for r in deep} == {1, 4} and rows[-1]["model"] == "identity"
+    for r in deep:
+        for k in ("model", "runtime", "threads", "batch", "pairs_per_s", "latency_ms", "machine"):
+            assert k in r
+        assert r["pairs_per_s"] == pytest.approx(r["batch"] * 1e3 / r["latency_ms"])
+        assert r["achieved_gflops"] == pytest.approx(r["gflop_per_pair"] * r["pairs_per_s"])
+
+
+def test_sweep_networks_grow_as_specified():
+    from prgflow.models import count_params
+
+    convs = lambda n: sum(isinstance(m, torch.nn.Conv2d) for m in n.modules())  # noqa: E731
+    assert convs(vanilla_ps1(3, 4)) == 15
+    assert count_params(vanilla_ps1(1, 8)) < count_params(vanilla_ps1(1, 16)) < count_params(vanilla_ps1(2, 16))
+    with pytest.raises(InputError):
+        vanilla_ps1(0, 4)
+
+
+@pytest.mark.skipif(not os.environ.get("PRGFLOW_SLOW_TESTS"), reason="litert-torch conversion takes ~60 s; set PRGFLOW_SLOW_TESTS=1")
+def test_tflite_roundtrip(tmp_path):
+    pytest.importorskip("litert_torch")
+    from prgflow.deploy.tflite import convert_tflite, tflite_ops, tflite_runner
+
+    net = tiny(warps="Tx1,Sx1")
+    path = convert_tflite(net, str(tmp_path / "m.tflite"), 1, batch=1)  # checks parity itself
+    assert "CONV_2D" in tflite_ops(path)
+    x = network_input(*_frozen_inputs(3))
+    with torch.no_grad():
+        ref = FinalPrediction(net)(torch.from_numpy(x)).numpy()
+    assert np.abs(tflite_runner("t", path, 1)(x) - ref).max() < 1e-4
