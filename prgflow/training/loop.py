@@ -65,13 +65,21 @@ def build_loss(cfg: TrainConfig):
 
 
 class _CsvLog:
-    def __init__(self, path: str, resume: bool) -> None:
+    """CSV of the run; on resume, rows logged after the resumed step are dropped
+    (they belong to the interval the crash lost and are logged again)."""
+
+    def __init__(self, path: str, resume: bool, start_step: int) -> None:
         self.path = path
-        new = not (resume and os.path.isfile(path))
-        self.f = open(path, "w" if new else "a", newline="", encoding="utf-8")
+        kept = []
+        if resume and os.path.isfile(path):
+            with open(path, newline="", encoding="utf-8") as f:
+                kept = [r for r in csv.DictReader(f) if r.get("step") and int(float(r["step"])) <= start_step]
+        self.f = open(path, "w", newline="", encoding="utf-8")
         self.w = csv.DictWriter(self.f, fieldnames=CSV_FIELDS)
-        if new:
-            self.w.writeheader()
+        self.w.writeheader()
+        for r in kept:
+            self.w.writerow({k: r.get(k, "") for k in CSV_FIELDS})
+        self.f.flush()
 
     def row(self, **kw) -> None:
         self.w.writerow({k: kw.get(k, "") for k in CSV_FIELDS})
@@ -116,7 +124,7 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict
             os.path.join(cfg.out_dir, "config.json"),
             {**cfg.to_dict(), "model_name": spec.name, "widths": dataclasses.asdict(spec.widths)},
         )
-    csv_log = _CsvLog(os.path.join(cfg.out_dir, "train_log.csv"), resume) if is_main else None
+    csv_log = _CsvLog(os.path.join(cfg.out_dir, "train_log.csv"), resume, step) if is_main else None
     tb = None
     if is_main and cfg.tensorboard:
         try:

@@ -31,14 +31,18 @@ def plot_training_curve(csv_path: str, png_path: str, title: str) -> None:
 
     steps, losses, vsteps, ves, vet = [], [], [], [], []
     with open(csv_path, encoding="utf-8") as f:
-        for row in csv.DictReader(f):
-            if row["loss"]:
-                steps.append(int(row["step"]))
-                losses.append(float(row["loss"]))
-            if row["val_e_scale"]:
-                vsteps.append(int(row["step"]))
-                ves.append(float(row["val_e_scale"]))
-                vet.append(float(row["val_e_trans"]))
+        rows = list(csv.DictReader(f))
+    # a run restarted from scratch appends from step 0 again: keep the last pass only
+    restart = max((i for i in range(1, len(rows)) if rows[i]["loss"] and rows[i - 1]["step"]
+                   and int(rows[i]["step"]) < int(rows[i - 1]["step"])), default=0)
+    for row in rows[restart:]:
+        if row["loss"]:
+            steps.append(int(row["step"]))
+            losses.append(float(row["loss"]))
+        if row["val_e_scale"]:
+            vsteps.append(int(row["step"]))
+            ves.append(float(row["val_e_scale"]))
+            vet.append(float(row["val_e_trans"]))
     fig, (a, b) = plt.subplots(1, 2, figsize=(10, 3.8))
     a.plot(steps, losses, lw=0.8)
     a.set_yscale("log")
