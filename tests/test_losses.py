@@ -286,3 +286,17 @@ def test_self_supervised_descent_recovers_the_label():
     e_scale = abs(h[0, 0] - h_true[0, 0]).item() * 90.5
     e_trans = 64 * torch.linalg.norm(h[0, 1:] - h_true[0, 1:]).item()
     assert e_scale < 1.0 and e_trans < 1.0  # paper px; the identity errs by 5.4 and 4.1
+
+
+def test_range_penalty_and_symmetric_loss():
+    from prgflow.losses.selfsupervised import range_penalty
+
+    h = torch.tensor([[0.35, -0.1, 0.5], [0.0, 0.0, 0.0]])
+    # only row 0 leaves +-(0.25, 0.2, 0.2): (0.10 + 0 + 0.30) / 2 rows
+    assert range_penalty(h, (0.25, 0.2, 0.2)).item() == pytest.approx(0.2)
+    p1, p2, h_true = _pair(5, np.array([0.1, 0.08, -0.06]))
+    x = torch.cat([p1, p2], dim=1)
+    sym = SelfSupervisedLoss("L1(I)", symmetric=True, blur_sigmas=(0.0, 2.0), range_bound=(0.25, 0.2, 0.2), range_weight=1.0)
+    assert sym(x, h_true).item() < 0.02 < sym(x, torch.zeros_like(h_true)).item()
+    with pytest.raises(Exception, match="blur_sigmas"):
+        SelfSupervisedLoss("L1(I)", blur_sigmas=())

@@ -10,6 +10,7 @@ nothing the second time.
 
 from __future__ import annotations
 
+import csv
 import dataclasses
 import json
 import logging
@@ -101,6 +102,8 @@ class Runner:
 
         b = self.budget
         extra: dict = {"input": spec.input}
+        if spec.self_supervised:
+            extra["self_supervised"] = dict(spec.self_supervised)
         loss = spec.loss
         if spec.method == "distill":
             t = spec.teacher
@@ -184,6 +187,17 @@ class Runner:
             return self.identity(set_name) if col.gamma else None
         return self.evaluate(run, set_name, row.test_input)
 
+    def training_losses(self, spec: RunSpec) -> tuple[float, float] | None:
+        """(first, last) logged training loss of a run: did the loss go down?"""
+        out = self.run_dir(spec)
+        log_path = os.path.join(out, "train_log.csv")
+        if os.path.isfile(log_path):
+            with open(log_path, encoding="utf-8") as f:
+                vals = [float(r["loss"]) for r in csv.DictReader(f) if r.get("loss")]
+            return (vals[0], vals[-1]) if vals else None
+        last = _read_json(os.path.join(out, "last.json")) or {}
+        return (last["first_loss"], last["last_loss"]) if last.get("first_loss") is not None else None
+
     def run_table(self, table: TableSpec) -> list[dict]:
         """One dict per row: ``label``, ``ours`` ``{col key: value}``, ``paper``, ``fail`` ``{set label: rate}``."""
         for spec in table.runs():
@@ -196,7 +210,8 @@ class Runner:
                 ours[col.key] = None if summ is None else summ.get(col.metric)
                 if summ is not None and col.gamma:
                     fail[col.set_label] = summ.get("failure_rate")
-            out.append({"label": row.label, "ours": ours, "paper": dict(row.paper), "fail": fail})
+            losses = None if row.run is None or row.test_input == "-" else self.training_losses(row.run)
+            out.append({"label": row.label, "ours": ours, "paper": dict(row.paper), "fail": fail, "train_loss": losses})
         return out
 
 

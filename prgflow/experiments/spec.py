@@ -38,6 +38,7 @@ class RunSpec:
     da: bool = False
     method: str = "scratch"  # scratch | distill (L_TS) | projection (L_Proj, trained with its teacher)
     teacher: "RunSpec | None" = None
+    self_supervised: tuple = ()  # (name, value) options of SelfSupervisedLoss, e.g. (("symmetric", True),)
 
     def __post_init__(self) -> None:
         if self.method not in METHODS:
@@ -46,7 +47,13 @@ class RunSpec:
             raise ConfigError(f"method {self.method!r} needs a teacher RunSpec")
 
     def as_dict(self) -> dict:
-        return dataclasses.asdict(self)
+        d = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        d["teacher"] = None if self.teacher is None else self.teacher.as_dict()
+        if not self.self_supervised:  # absent when unused, so older run hashes stay valid
+            d.pop("self_supervised")
+        else:
+            d["self_supervised"] = [list(kv) for kv in self.self_supervised]
+        return d
 
     def key(self, budget: dict) -> str:
         """Hash of the spec and the training budget: the run's folder name."""

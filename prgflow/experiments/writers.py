@@ -45,6 +45,11 @@ def markdown(table: TableSpec, rows: list[dict], header_lines: list[str]) -> str
     lines.append("|" + "---|" * (len(sets) + 1))
     for r in rows:
         lines.append("| " + " | ".join([r["label"]] + [_fmt(r["fail"].get(s)) for s in sets]) + " |")
+    trained = [r for r in rows if r.get("train_loss")]
+    if trained:
+        lines += ["", "Training loss of each row's run (first and last logged window; the loss the run was trained with):", ""]
+        lines += ["| Row | first | last |", "|---|---|---|"]
+        lines += [f"| {r['label']} | {_fmt(r['train_loss'][0], 4)} | {_fmt(r['train_loss'][1], 4)} |" for r in trained]
     if table.notes:
         lines += ["", f"Notes: {table.notes}"]
     return "\n".join(lines) + "\n"

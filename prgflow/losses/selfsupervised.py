@@ -71,7 +71,11 @@ class SelfSupervisedLoss(nn.Module):
       (``B_sigma``, sigma in px; 0 = unblurred), which widens the basin;
     * ``range_bound`` / ``range_weight``: :func:`range_penalty` on predictions
       outside the training range (labels never leave ``+-gamma``, so it is zero
-      at the truth).
+      at the truth);
+    * ``symmetric``: also compare ``W(P2, h^-1)`` with ``P1``.  Bilinear
+      magnification blurs, and a blurred image matches a misaligned texture
+      better, which biases the one-way loss towards ``s > 0``; in the backward
+      direction the same ``h`` minifies, so the bias cancels.
 
     Both are off by default (the paper's plain loss).
     """
@@ -84,6 +88,7 @@ class SelfSupervisedLoss(nn.Module):
         blur_sigmas: Sequence[float] = (0.0,),
         range_bound: Sequence[float] | None = None,
         range_weight: float = 0.0,
+        symmetric: bool = False,
     ) -> None:
         super().__init__()
         self.distance = parse_loss(distance) if isinstance(distance, str) else distance
@@ -94,13 +99,19 @@ class SelfSupervisedLoss(nn.Module):
         self.blur_sigmas = tuple(float(sg) for sg in blur_sigmas)
         self.range_bound = None if range_bound is None else tuple(float(v) for v in range_bound)
         self.range_weight = float(range_weight)
+        self.symmetric = symmetric
 
     def photometric(self, p1: torch.Tensor, p2: torch.Tensor, h: torch.Tensor) -> torch.Tensor:
         total = p1.new_zeros(())
+        h_patch = patch_warp_matrix(h.to(p1.dtype), self.ratio)
         for sigma in self.blur_sigmas:
             a, b = (p1, p2) if sigma == 0 else (_blur(p1, sigma), _blur(p2, sigma))
-            warped, valid = warp_patch(a, h, self.ratio)
-            total = total + self.distance(warped, b, valid)
+            warped, valid = warp_image(a, h_patch)
+            d = self.distance(warped, b, valid)
+            if self.symmetric:  # also P2 warped back by H^-1 against P1: zoom-in and zoom-out biases cancel
+                back, valid_back = warp_image(b, torch.linalg.inv(h_patch))
+                d = 0.5 * (d + self.distance(back, a, valid_back))
+            total = total + d
         return total / len(self.blur_sigmas)
 
     def forward(self, x: torch.Tensor, preds: torch.Tensor | Sequence[torch.Tensor]) -> torch.Tensor:

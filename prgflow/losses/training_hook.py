@@ -5,7 +5,7 @@
 * a photometric shorthand (``"SSIM(I) + 0.1*L1(C(I))"``): self-supervised
   training, :class:`~prgflow.losses.selfsupervised.SelfSupervisedLoss` on the
   final block's prediction, with ``TrainConfig.extra["self_supervised"] =
-  {"blur_sigmas": [...], "range_weight": w}`` switching on its regularisers
+  {"blur_sigmas": [...], "range_weight": w, "symmetric": bool}`` switching on its regularisers
   (the range bound is the training gamma); or
 * ``"distill"``: model distillation ``L_TS`` from a trained teacher described by
   ``TrainConfig.extra["teacher"] = {"arch", "size", "warps", "grey", "weights"}``.
@@ -36,12 +36,13 @@ LossFn = Callable[[list, torch.Tensor, torch.Tensor, torch.nn.Module], torch.Ten
 
 
 def _self_supervised(spec: str, lr: float, options: dict, gamma: tuple[float, float, float]) -> LossFn:
-    known = {"blur_sigmas", "range_weight"}
+    known = {"blur_sigmas", "range_weight", "symmetric"}
     if set(options) - known:
         raise ConfigError(f"unknown self_supervised option(s) {sorted(set(options) - known)}; known: {sorted(known)}")
     loss = SelfSupervisedLoss(
         parse_loss(spec), blur_sigmas=tuple(options.get("blur_sigmas", (0.0,))),
         range_bound=gamma, range_weight=float(options.get("range_weight", 0.0)),
+        symmetric=bool(options.get("symmetric", False)),
     )
     params = [p for p in loss.parameters() if p.requires_grad]
     opt = torch.optim.Adam(params, lr=lr) if params else None
