@@ -56,7 +56,8 @@ def spec_from_config(cfg: dict) -> ModelSpec:
 
 def _resolve(name_or_path: str) -> tuple[str, dict, str]:
     """-> (weights path, config dict, display name)."""
-    if os.path.isdir(os.path.join(PRETRAINED_DIR, name_or_path)):
+    is_name = os.sep not in name_or_path and not name_or_path.startswith(".")
+    if is_name and os.path.isdir(os.path.join(PRETRAINED_DIR, name_or_path)):
         d = os.path.join(PRETRAINED_DIR, name_or_path)
         return os.path.join(d, "model.safetensors"), _read_json(os.path.join(d, "config.json")), name_or_path
     if os.path.isdir(name_or_path):

@@ -30,7 +30,7 @@ class StreamConfig:
     batch_size: int = 32
     seed: int = 0
     bank_size: int = 48
-    refresh_every: int = 8
+    refresh_every: int = 1024  # pairs; a procedural image costs ~0.1 s to make
     rank: int = 0
     extra: dict = field(default_factory=dict)
 
