@@ -22,6 +22,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--sweeps", metavar="PNG", default="", help="also run the VanillaNet1 PSx1 width/depth sweeps, plot here")
     p.add_argument("--json", metavar="PATH", default="")
     p.add_argument("--csv", metavar="PATH", default="")
+    p.add_argument("--markdown", metavar="PATH", default="", help="write the rows as a Markdown table")
+    p.add_argument("--from-json", metavar="PATH", default="", help="re-render an earlier --json run (no measuring)")
     p.add_argument("--machine", default="", help="machine description (default: read from the CPU)")
     p.set_defaults(func=run)
 
@@ -35,8 +37,19 @@ def _names(text: str) -> tuple[str, ...]:
 
 
 def run(args: argparse.Namespace) -> int:
-    from prgflow.deploy.speed import SpeedConfig, machine_name, rows_to_csv, run_speed
+    from prgflow.deploy.speed import SpeedConfig, machine_name, rows_to_csv, rows_to_markdown, run_speed
     from prgflow.io_utils import write_json_atomic, write_text_atomic
+
+    if args.from_json:
+        import json
+
+        with open(args.from_json, encoding="utf-8") as f:
+            doc = json.load(f)
+        text = rows_to_markdown(doc["rows"], doc["machine"])
+        print(text)
+        if args.markdown:
+            write_text_atomic(args.markdown, text)
+        return 0
 
     if args.models:  # warp configurations contain commas, so MODEL specs are separated by ';'
         models = tuple(m.strip() for m in args.models.split(";") if m.strip())
@@ -63,6 +76,8 @@ def run(args: argparse.Namespace) -> int:
         print(f"sweeps: {len(sw)} points, plot {args.sweeps}")
     if args.json:
         write_json_atomic(args.json, doc)
+    if args.markdown:
+        write_text_atomic(args.markdown, rows_to_markdown(rows, machine))
     if args.csv:
         write_text_atomic(args.csv, rows_to_csv(rows))
     return 0

@@ -255,6 +255,18 @@ def _isa_worker(job: dict) -> list[dict]:
     return out
 
 
+def rows_to_markdown(rows: list[dict], machine: str) -> str:
+    """Batch-1 and batched tables: pairs/s (median) and latency spread, one line per row."""
+    out = [f"Machine: {machine}", "",
+           "| model | runtime | ISA | threads | batch | pairs/s | latency ms (p10-p90) | GFLOP/s (SGEMM peak) |",
+           "|---|---|---|---|---|---|---|---|"]
+    for r in sorted(rows, key=lambda r: (r.get("kind") != "deep", r["model"], r["batch"], r["threads"], r["runtime"], r["isa"])):
+        gf = f"{r['achieved_gflops']:.1f} ({r['sgemm_peak_gflops']:.0f})" if "achieved_gflops" in r else "-"
+        out.append(f"| {r['model']} | {r['runtime']} | {r['isa']} | {r['threads']} | {r['batch']} | {r['pairs_per_s']:.0f} | "
+                   f"{r['latency_ms']:.3f} ({r['latency_p10_ms']:.3f}-{r['latency_p90_ms']:.3f}) | {gf} |")
+    return "\n".join(out) + "\n"
+
+
 def rows_to_csv(rows: list[dict]) -> str:
     keys: list[str] = []
     for r in rows:
