@@ -119,3 +119,12 @@ def test_cli_lists_tables_and_reports_bad_names(capsys, tmp_path):
     assert "DiffWarping" in out and "AccCombined" in out
     assert cli_main(["experiments", "Nope", "--runs-dir", str(tmp_path), "--out", str(tmp_path)]) == 2
     assert "unknown table" in capsys.readouterr().err
+
+
+def test_no_train_writes_paper_columns_and_dashes_for_runs_not_done(tmp_path):
+    table = TableSpec("Tiny", "tiny", "a tiny table", ERROR_COLUMNS, (Row("Identity", None, IDENTITY_PAPER), Row("Small", SMALL, paper_errors(3.3, 8.9, 3.1, 14.0))))
+    rows = Runner(TINY, str(tmp_path), train=False).run_table(table)
+    assert rows[1]["ours"]["e_scale/gamma1"] is None and rows[1]["paper"]["e_scale/gamma1"] == 3.3
+    assert rows[0]["ours"]["e_scale/gamma1"] > 5  # the identity needs no training
+    assert not os.listdir(tmp_path)  # nothing was trained
+    assert "| Small | - | 3.30 |" in markdown(table, rows, [])

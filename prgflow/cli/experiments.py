@@ -27,10 +27,10 @@ def _run(args: argparse.Namespace) -> int:
                     eval_pairs=args.eval_pairs, threads=args.threads)
     command = (f"prgflow experiments {shlex.quote(args.table)} --budget-steps {args.budget_steps} --batch-size {args.batch_size} "
                f"--lr {args.lr:g} --eval-pairs {args.eval_pairs} --source {shlex.quote(args.source)} --threads {args.threads} "
-               f"--runs-dir {shlex.quote(args.runs_dir)} --out {shlex.quote(args.out)}")
+               f"--runs-dir {shlex.quote(args.runs_dir)} --out {shlex.quote(args.out)}" + (" --no-train" if args.no_train else ""))
     names = known_names() if args.table == "all" else [args.table]
     for name in names:
-        for path in run_named(name, budget, args.runs_dir, args.out, command, args.machine or _machine()):
+        for path in run_named(name, budget, args.runs_dir, args.out, command, args.machine or _machine(), train=not args.no_train):
             print(path)
     return 0
 
@@ -49,5 +49,6 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--threads", type=int, default=d.threads, help="torch threads (default 1)")
     p.add_argument("--runs-dir", default="runs/experiments", help="where runs are cached (default runs/experiments)")
     p.add_argument("--out", default="docs/results", help="where tables and plots go (default docs/results)")
+    p.add_argument("--no-train", action="store_true", help="train nothing: write the table from the runs already done ('-' for the others)")
     p.add_argument("--machine", default="", help="machine description written beside the results")
     p.set_defaults(func=_run)

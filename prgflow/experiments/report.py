@@ -29,12 +29,14 @@ def header(budget: Budget, command: str, machine: str) -> list[str]:
     ]
 
 
-def run_named(name: str, budget: Budget, runs_dir: str, out_dir: str, command: str, machine: str) -> list[str]:
-    """Train/evaluate what ``name`` needs; return the paths written."""
+def run_named(name: str, budget: Budget, runs_dir: str, out_dir: str, command: str, machine: str, train: bool = True) -> list[str]:
+    """Train/evaluate what ``name`` needs (``train=False``: only what is done); return the paths written."""
     if name not in known_names():
         raise ConfigError(f"unknown table {name!r}; choose one of {', '.join(known_names())} or 'all'")
-    runner = Runner(budget, runs_dir)
+    runner = Runner(budget, runs_dir, train=train)
     lines = header(budget, command, machine)
+    if not train:
+        lines.append("Written with --no-train: cells of runs not done at this budget read '-' (not run).")
     if name == "AccCombined":
         data = {}
         for size, tname in (("small", "DiffArchSmall"), ("large", "DiffArchLarge")):

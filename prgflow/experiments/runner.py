@@ -32,6 +32,10 @@ from prgflow.metrics import summarize
 log = logging.getLogger(__name__)
 
 
+class NotRun(Exception):
+    """A run (or classical evaluation) that is not done, asked for with ``train=False``."""
+
+
 @dataclass(frozen=True)
 class Budget:
     """How much this machine spends per run: training steps, batch, evaluation pairs."""
@@ -62,11 +66,12 @@ def _read_json(path: str) -> dict | None:
 
 
 class Runner:
-    def __init__(self, budget: Budget, runs_dir: str) -> None:
+    def __init__(self, budget: Budget, runs_dir: str, train: bool = True) -> None:
         if budget.steps < 1 or budget.batch_size < 1 or budget.eval_pairs < 1:
             raise ConfigError(f"budget steps, batch size and evaluation pairs must be >= 1, got {budget}")
         self.budget = budget
         self.runs_dir = runs_dir
+        self.train = train  # False: only runs already done count; the others' cells read "-" (not run)
         torch.set_num_threads(budget.threads)
 
     # --- training ---------------------------------------------------------------
@@ -78,6 +83,8 @@ class Runner:
         out = self.run_dir(spec)
         if _read_json(os.path.join(out, "done.json")):
             return out
+        if not self.train:
+            raise NotRun(spec.describe())
         if spec.teacher is not None and spec.method == "distill":
             self.ensure_trained(spec.teacher)
         os.makedirs(out, exist_ok=True)
@@ -166,6 +173,8 @@ class Runner:
         cached = _read_json(path)
         if cached:
             return cached
+        if not self.train:
+            raise NotRun(f"classical {method}")
         from prgflow.evaluation.classical import ClassicalBenchConfig, run_classical
 
         rows = run_classical(ClassicalBenchConfig(methods=(method,), gammas=("gamma1",), n=self.budget.eval_pairs, source=self.budget.eval_source))
@@ -187,6 +196,9 @@ class Runner:
             return self.identity(set_name) if col.gamma else None
         return self.evaluate(run, set_name, row.test_input)
 
+    def _done(self, spec: RunSpec) -> bool:
+        return os.path.isfile(os.path.join(self.run_dir(spec), "done.json"))
+
     def training_losses(self, spec: RunSpec) -> tuple[float, float] | None:
         """(first, last) logged training loss of a run: did the loss go down?"""
         out = self.run_dir(spec)
@@ -200,17 +212,20 @@ class Runner:
 
     def run_table(self, table: TableSpec) -> list[dict]:
         """One dict per row: ``label``, ``ours`` ``{col key: value}``, ``paper``, ``fail`` ``{set label: rate}``."""
-        for spec in table.runs():
+        for spec in table.runs() if self.train else ():
             self.ensure_trained(spec)
         out = []
         for row in table.rows:
             ours, fail = {}, {}
             for col in table.columns:
-                summ = self.cell(row, col)
+                try:
+                    summ = self.cell(row, col)
+                except NotRun:
+                    summ = None
                 ours[col.key] = None if summ is None else summ.get(col.metric)
                 if summ is not None and col.gamma:
                     fail[col.set_label] = summ.get("failure_rate")
-            losses = None if row.run is None or row.test_input == "-" else self.training_losses(row.run)
+            losses = None if row.run is None or row.test_input == "-" or not self._done(row.run) else self.training_losses(row.run)
             out.append({"label": row.label, "ours": ours, "paper": dict(row.paper), "fail": fail, "train_loss": losses})
         return out
 
