@@ -11,12 +11,12 @@ val_source: "procedural-val"
 gamma: gamma2
 da_strength: 0.0
 batch_size: 32
-lr: 0.001
+lr: 0.0005
 lr_schedule: cosine
-warmup_steps: 200
+warmup_steps: 300
 steps_per_epoch: 500
-max_steps: 6000
-max_minutes: 0
+max_steps: 2000
+max_minutes: 25
 early_stopping_patience: 1000
 checkpoint_every: 100
 log_every: 20

@@ -54,6 +54,16 @@ def test_short_training_beats_identity(tmp_path):
     ident = summarize(np.zeros_like(fs.labels), fs.labels)
     assert row["e_trans"] < 0.75 * ident.e_trans, (row["e_trans"], ident.e_trans)
     assert row["e_scale"] + row["e_trans"] < 0.85 * (ident.e_scale + ident.e_trans)
+    # the hidden units of every block's head are still alive (a dying-ReLU regression guard)
+    seen = []
+    for blk in model.blocks:
+        blk[-1].fc1.register_forward_hook(lambda _m, _i, out: seen.append(float((out > 0).float().mean())))
+    p1, p2 = fs.inputs(True)
+    x = torch.from_numpy(np.concatenate([p1[:32], p2[:32]], -1)).permute(0, 3, 1, 2).float() / 255
+    model.eval()
+    with torch.no_grad():
+        model(x)
+    assert min(seen) > 0.1, seen
 
 
 def _write_cfg(path, **over):

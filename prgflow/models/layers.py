@@ -21,12 +21,16 @@ class RegressionHead(nn.Module):
 
     The last layer starts at zero (IC-STN): every block predicts the identity
     increment at initialisation, so the stack starts at the identity warp.
+    The hidden activation is a leaky ReLU: with a plain ReLU, the zero-initialised
+    output layer lets Adam drive every hidden unit negative before any gradient
+    reaches it through the output, and the block never learns (seen here: 99.98 %
+    dead units in the translation blocks of a ResNet4 after 2,900 steps).
     """
 
     def __init__(self, c_in: int, spatial: int, hidden: int, n_out: int) -> None:
         super().__init__()
         self.fc1 = nn.Linear(c_in * spatial * spatial, hidden)
-        self.act = nn.ReLU(inplace=True)
+        self.act = nn.LeakyReLU(0.1, inplace=True)
         self.fc2 = nn.Linear(hidden, n_out)
         nn.init.zeros_(self.fc2.weight)
         nn.init.zeros_(self.fc2.bias)
