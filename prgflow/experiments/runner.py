@@ -249,6 +249,6 @@ def represent(fs: FrozenSet, test_input: str, in_channels: int) -> FrozenSet:
 
 
 def _high_pass_u8(p: np.ndarray) -> np.ndarray:
-    x = torch.from_numpy(np.ascontiguousarray(p)).permute(0, 3, 1, 2).float() / 255.0
+    x = torch.from_numpy(np.array(p, copy=True)).permute(0, 3, 1, 2).float() / 255.0  # frozen sets are read-only
     z = (0.5 + high_pass(x)).clamp(0, 1).mul(255).round().to(torch.uint8)
     return z.permute(0, 2, 3, 1).numpy()
