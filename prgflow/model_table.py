@@ -49,3 +49,57 @@ def pretrained_rows() -> list[dict]:
     from prgflow.estimator import Estimator
 
     return Estimator.list_pretrained()
+
+
+# The issue's targets (paper px, median E_scale / E_trans on gamma1 unless noted) = the paper's numbers.
+PAPER_TARGETS = {
+    "resnet4-t2s2-large": ("gamma1", 1.7, 0.9),
+    "vanilla4-t2s2-large": ("gamma1", 1.9, 1.5),
+    "squeezenet4-t2s2-small": ("gamma1", 2.4, 4.0),
+    "resnet4-t2s2-small": ("gamma1", 4.4, 2.4),
+    "vanilla4-t2s2-large-gamma2": ("gamma2", 2.8, 7.2),
+}
+
+
+def pretrained_markdown() -> str:
+    """The README's table of shipped models, from the eval.json files beside the weights."""
+    rows = pretrained_rows()
+    if not rows:
+        return "No pretrained weights are installed yet."
+    out = [
+        "Median errors in paper px on the frozen held-out sets (1000 pairs each, embedded test photographs), "
+        "and on procedural images from a seed range never trained on (generalisation). "
+        "`fail` = share of pairs with E_scale + E_trans > 10 px. From `prgflow eval NAME`; "
+        "trained on a 2-core CPU (steps in the last column).",
+        "",
+        "| name | arch | size | trained on | gamma1 E_s / E_t | gamma1 DA | gamma2 | gamma2 DA | fail gamma1 / DA | procedural gamma1 | paper target | steps |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        ev = {}
+        for e in r["eval"]:
+            key = e["set"] if e.get("source", "embedded:test") == "embedded:test" else "proc-" + e["set"]
+            ev[key] = e
+
+        def cell(key: str) -> str:
+            e = ev.get(key)
+            return "--" if e is None else f"{e['e_scale']:.1f} / {e['e_trans']:.1f}"
+
+        def fail(key: str) -> str:
+            e = ev.get(key)
+            return "--" if e is None else f"{100 * e['failure_rate']:.0f} %"
+
+        tgt = PAPER_TARGETS.get(r["name"])
+        tgt_s = "--" if tgt is None else f"{tgt[0]}: {tgt[1]} / {tgt[2]}"
+        from prgflow.estimator import PRETRAINED_DIR
+        import json
+        import os
+
+        with open(os.path.join(PRETRAINED_DIR, r["name"], "config.json"), encoding="utf-8") as f:
+            steps = json.load(f).get("trained_steps", "?")
+        out.append(
+            f"| `{r['name']}` | {r['arch']} | {r['size']} | {r['gamma']} | {cell('gamma1-clean')} | {cell('gamma1-da')} | "
+            f"{cell('gamma2-clean')} | {cell('gamma2-da')} | {fail('gamma1-clean')} / {fail('gamma1-da')} | "
+            f"{cell('proc-gamma1-clean')} | {tgt_s} | {steps} |"
+        )
+    return "\n".join(out)

@@ -13,12 +13,18 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--pretrained", action="store_true", help="list the shipped pretrained weights")
     p.add_argument("--pattern", default="*", help="glob over model names")
     p.add_argument("--json", metavar="PATH", help="write the rows as JSON")
+    p.add_argument("--markdown", action="store_true", help="with --pretrained: print the README's Markdown table")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     from prgflow.model_table import model_rows, pretrained_rows
 
+    if args.pretrained and args.markdown:
+        from prgflow.model_table import pretrained_markdown
+
+        print(pretrained_markdown())
+        return 0
     if args.pretrained:
         rows = pretrained_rows()
         if not rows:

@@ -12,6 +12,8 @@ order: the registry below (``px4flow``, ``oracle``), a classical baseline
 
 from __future__ import annotations
 
+import os
+
 from dataclasses import dataclass
 from typing import Callable, Protocol
 
@@ -100,7 +102,7 @@ def build_flow_estimator(name: str, log: FlightLog | None = None) -> FlowEstimat
         from prgflow.baselines import get_baseline
 
         return PatchEstimator(get_baseline(name), name, batched=False)
-    if name in _pretrained_names() or name.endswith((".safetensors", ".pt")):
+    if name in _pretrained_names() or name.endswith(".safetensors") or os.path.isdir(name):
         from prgflow.estimator import Estimator
 
         return PatchEstimator(Estimator.from_pretrained(name), name, batched=True)
