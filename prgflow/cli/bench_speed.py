@@ -22,6 +22,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--sweeps", metavar="PNG", default="", help="also run the VanillaNet1 PSx1 width/depth sweeps, plot here")
     p.add_argument("--json", metavar="PATH", default="")
     p.add_argument("--csv", metavar="PATH", default="")
+    p.add_argument("--workdir", default="", help="folder for exported graphs; existing ones are reused (default: a fresh temporary one)")
     p.add_argument("--markdown", metavar="PATH", default="", help="write the rows as a Markdown table")
     p.add_argument("--from-json", metavar="PATH", default="", help="re-render an earlier --json run (no measuring)")
     p.add_argument("--machine", default="", help="machine description (default: read from the CPU)")
@@ -58,7 +59,7 @@ def run(args: argparse.Namespace) -> int:
     machine = args.machine or machine_name()
     cfg = SpeedConfig(models=models, runtimes=_names(args.runtimes), threads=_ints(args.threads), batches=_ints(args.batches),
                       repeats=args.repeats, round_s=args.round_s, baselines=_names(args.baselines), isa_settings=_names(args.isa),
-                      machine=machine)
+                      machine=machine, workdir=args.workdir)
     rows = run_speed(cfg)
     print(f"machine: {machine}")
     print(f"{'model':28} {'runtime':14} {'isa':6} {'thr':>3} {'batch':>5} {'pairs/s':>9} {'lat ms':>8} {'p10-p90 ms':>15} {'GFLOP/s':>8}")

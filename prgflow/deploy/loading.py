@@ -39,7 +39,9 @@ def randomize_zero_layers(model: nn.Module, seed: int = 0, std: float = 1e-3) ->
 def random_model(arch: str, size: str, warps: str, seed: int = 0) -> LoadedModel:
     from prgflow.models import create_model
 
-    model = randomize_zero_layers(create_model(arch, size, warps), seed).eval()
+    with torch.random.fork_rng():  # the same random weights in every process, global RNG untouched
+        torch.manual_seed(seed)
+        model = randomize_zero_layers(create_model(arch, size, warps), seed).eval()
     spec = getattr(model, "spec", None)
     name = spec.name if spec is not None else f"{arch}-{warps}-{size}"
     return LoadedModel(model, name, int(getattr(model, "in_channels", 1)), pretrained=False)
