@@ -16,7 +16,7 @@ lr_schedule: cosine
 warmup_steps: 300
 steps_per_epoch: 500
 max_steps: 2000
-max_minutes: 25
+max_minutes: 15
 early_stopping_patience: 1000
 checkpoint_every: 100
 log_every: 20

@@ -52,7 +52,8 @@ class PipelineConfig:
     altimeter: AltimeterConfig = field(default_factory=AltimeterConfig)
     derotate: bool = True
     # "flow": integrate the zoom (paper); "altimeter": body height from the gated range;
-    # "auto": flow if the estimator estimates zoom, else altimeter (translation-only PX4Flow)
+    # "auto": the altimeter (as the paper and PX4Flow scale by it); the estimated zoom
+    # carries the height only across altimeter gaps.  "flow" integrates the zoom instead.
     z_source: str = "auto"
     batch: int = 1  # pairs per estimator call (1 = streaming, what a drone does)
     refine_passes: int = 2  # attitude passes with the flow's linear acceleration removed (refine.py); 0 = plain Madgwick
@@ -114,7 +115,7 @@ def run_odometry(log: FlightLog, estimator: FlowEstimator, config: PipelineConfi
     warps = warps0
     z_source = config.z_source
     if z_source == "auto":
-        z_source = "flow" if getattr(estimator, "estimates_zoom", True) else "altimeter"
+        z_source = "altimeter"
     track = _dead_reckon(log, t_f, warps, W_R_B, W_R_C, rng, known, config, z_source)
     sec["rest"] += time.perf_counter() - t0
     for _ in range(config.refine_passes):
