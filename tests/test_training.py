@@ -125,9 +125,11 @@ def test_ddp_two_processes_gloo(tmp_path):
 
     l1, l2 = losses(tmp_path / "single"), losses(tmp_path / "ddp")
     assert len(l1) == len(l2) == steps // 10
-    # same shape: both curves fall from their first to their last logged value
-    assert l1[-1] < l1[0] and l2[-1] < l2[0]
-    assert 0.5 < (l2[-1] / l2[0]) / (l1[-1] / l1[0]) < 2.0
+    # same shape: at every logged step the 2-process loss is within a factor 2 of the 1-process loss
+    for a, b in zip(l1, l2):
+        assert 0.5 < b / a < 2.0, (l1, l2)
+    with open(os.path.join(tmp_path / "ddp", "last.json")) as f:
+        assert json.load(f)["step"] == steps
 
 
 def test_bad_configs(tmp_path):
