@@ -35,6 +35,22 @@ class StreamConfig:
     extra: dict = field(default_factory=dict)
 
 
+def _empty_batch(cfg: StreamConfig) -> tuple[np.ndarray, np.ndarray]:
+    return np.empty((cfg.batch_size, 128, 128, 2 if cfg.grey else 6), np.uint8), np.empty((cfg.batch_size, 3), np.float32)
+
+
+def _stacked_pair(image: np.ndarray, rng: np.random.Generator, pair_cfg: PairConfig, grey: bool):
+    """One pair cut from ``image``: ``(stacked [128, 128, 2C] uint8, h)``."""
+    p1, p2, h = sample_pair(image, rng, pair_cfg)
+    if grey:
+        p1, p2 = to_grey(p1), to_grey(p2)
+    return stack_pair(p1, p2), h
+
+
+def _to_tensors(xs: np.ndarray, hs: np.ndarray) -> tuple[torch.Tensor, torch.Tensor]:
+    return torch.from_numpy(xs).permute(0, 3, 1, 2).contiguous(), torch.from_numpy(hs)
+
+
 class PairStream(IterableDataset):
     """Yields batches ``(x, h)``: ``x`` uint8 ``[B, 2C, 128, 128]``, ``h`` float32 ``[B, 3]``."""
 
@@ -64,20 +80,15 @@ class PairStream(IterableDataset):
         refreshing = len(src) > len(bank)
         produced = 0
         while True:
-            xs = np.empty((cfg.batch_size, 128, 128, 2 if cfg.grey else 6), np.uint8)
-            hs = np.empty((cfg.batch_size, 3), np.float32)
+            xs, hs = _empty_batch(cfg)
             for b in range(cfg.batch_size):
-                p1, p2, h = sample_pair(bank[int(rng.integers(0, len(bank)))], rng, self.pair_cfg)
-                if cfg.grey:
-                    p1, p2 = to_grey(p1), to_grey(p2)
-                xs[b] = stack_pair(p1, p2)
-                hs[b] = h
+                xs[b], hs[b] = _stacked_pair(bank[int(rng.integers(0, len(bank)))], rng, self.pair_cfg, cfg.grey)
                 produced += 1
                 if refreshing and produced % cfg.refresh_every == 0:
                     img = src.load(int(rng.integers(0, len(src))))
                     if img is not None:
                         bank[int(rng.integers(0, len(bank)))] = img
-            yield torch.from_numpy(xs).permute(0, 3, 1, 2).contiguous(), torch.from_numpy(hs)
+            yield _to_tensors(xs, hs)
 
     def __iter__(self):
         info = get_worker_info()
@@ -126,12 +137,7 @@ class StepBatches(torch.utils.data.Dataset):
         self._ensure_bank(step)
         cfg = self.cfg
         rng = np.random.default_rng([cfg.seed, cfg.rank, step])
-        xs = np.empty((cfg.batch_size, 128, 128, 2 if cfg.grey else 6), np.uint8)
-        hs = np.empty((cfg.batch_size, 3), np.float32)
+        xs, hs = _empty_batch(cfg)
         for b in range(cfg.batch_size):
-            p1, p2, h = sample_pair(self._bank[int(rng.integers(0, len(self._bank)))], rng, self.pair_cfg)
-            if cfg.grey:
-                p1, p2 = to_grey(p1), to_grey(p2)
-            xs[b] = stack_pair(p1, p2)
-            hs[b] = h
-        return torch.from_numpy(xs).permute(0, 3, 1, 2).contiguous(), torch.from_numpy(hs)
+            xs[b], hs[b] = _stacked_pair(self._bank[int(rng.integers(0, len(self._bank)))], rng, self.pair_cfg, cfg.grey)
+        return _to_tensors(xs, hs)
