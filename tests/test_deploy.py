@@ -135,6 +135,28 @@ def test_every_fp32_runtime_agrees_with_torch(tmp_path):
         RUNTIMES.get("tensorrt")
 
 
+def test_openvino_runtimes_agree_with_torch_and_onnxruntime(tmp_path):
+    pytest.importorskip("openvino")
+    model = LoadedModel(tiny(), "tiny", 1, pretrained=False)
+    x = network_input(*_frozen_inputs(4))
+    cfg = RuntimeConfig(workdir=str(tmp_path), calibration_pairs=16)
+    ref = RUNTIMES.get("torch")(model, cfg)(x)
+    ov = RUNTIMES.get("openvino-fp32")(model, cfg)
+    assert np.abs(ov(x) - ref).max() < 1e-4
+    assert np.abs(ov(x[:1]) - ref[:1]).max() < 1e-4  # a second batch size compiles a second static model
+    ort8, ov8 = RUNTIMES.get("ort-int8")(model, cfg)(x), RUNTIMES.get("openvino-int8")(model, cfg)(x)
+    assert np.abs(ov8 - ort8).max() < 5e-3  # the same QDQ graph; rounding may differ in the last int8 step
+    assert 0 < np.abs(ov8 - ref).max() < 0.05  # int8 is not fp32, and close to it
+
+
+def test_openvino_missing_is_a_clear_error(monkeypatch, tmp_path):
+    import prgflow.deploy.openvino_runtime as ovr
+
+    monkeypatch.setattr(ovr, "available", lambda: False)
+    with pytest.raises(DeployError, match=r"prgflow\[openvino\]"):
+        ovr.openvino_runner_fn(str(tmp_path / "m.onnx"), 1)
+
+
 def test_edgetpu_report_flags_the_warp_and_the_channel_shuffle(tmp_path):
     export_onnx(tiny(), str(tmp_path / "v.onnx"), 1, ExportConfig(dynamic_batch=False, warp="gridsample"))
     rep = report_from_onnx("v", str(tmp_path / "v.onnx"))

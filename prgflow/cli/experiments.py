@@ -6,6 +6,8 @@ import argparse
 import platform
 import shlex
 
+from prgflow.errors import ConfigError
+
 
 def _machine() -> str:
     import os
@@ -24,19 +26,34 @@ def _run(args: argparse.Namespace) -> int:
         print("\n".join(known_names()))
         return 0
     budget = Budget(steps=args.budget_steps, batch_size=args.batch_size, lr=args.lr, source=args.source,
-                    eval_pairs=args.eval_pairs, threads=args.threads)
+                    eval_pairs=args.eval_pairs, threads=args.threads, schedule=args.schedule)
     command = (f"prgflow experiments {shlex.quote(args.table)} --budget-steps {args.budget_steps} --batch-size {args.batch_size} "
-               f"--lr {args.lr:g} --eval-pairs {args.eval_pairs} --source {shlex.quote(args.source)} --threads {args.threads} "
-               f"--runs-dir {shlex.quote(args.runs_dir)} --out {shlex.quote(args.out)}" + (" --no-train" if args.no_train else ""))
+               f"--lr {args.lr:g} --schedule {args.schedule} --eval-pairs {args.eval_pairs} --source {shlex.quote(args.source)} "
+               f"--threads {args.threads} --runs-dir {shlex.quote(args.runs_dir)} --out {shlex.quote(args.out)}"
+               + (" --no-train" if args.no_train else ""))
     names = known_names() if args.table == "all" else [args.table]
+    if args.jobs < 1:
+        raise ConfigError(f"--jobs must be >= 1, got {args.jobs}")
+    train = not args.no_train
+    if train and args.jobs > 1:
+        from prgflow.experiments.parallel import runs_of, train_parallel
+        from prgflow.experiments.report import tables_of
+
+        failed = train_parallel(runs_of(tables_of(names)), budget, args.runs_dir, args.jobs)
+        if failed:
+            print(f"{len(failed)} run(s) failed; their cells read '-' (rerun the command to retry them):")
+            for spec, err in failed.items():
+                print(f"  {spec.describe()}: {err}")
+            train = False
     for name in names:
-        for path in run_named(name, budget, args.runs_dir, args.out, command, args.machine or _machine(), train=not args.no_train):
+        for path in run_named(name, budget, args.runs_dir, args.out, command, args.machine or _machine(), train=train):
             print(path)
     return 0
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
     from prgflow.experiments.runner import Budget
+    from prgflow.training.schedule import SCHEDULES
 
     d = Budget()
     p = subparsers.add_parser("experiments", help="reproduce a paper table (DiffWarping, DiffArchLarge, ..., AccCombined)")
@@ -44,6 +61,10 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--budget-steps", type=int, default=d.steps, help=f"training steps per run (default {d.steps})")
     p.add_argument("--batch-size", type=int, default=d.batch_size, help=f"pairs per step (default {d.batch_size}; the paper: 32)")
     p.add_argument("--lr", type=float, default=d.lr, help=f"Adam learning rate (default {d.lr:g}, the paper's)")
+    p.add_argument("--schedule", default=d.schedule, choices=SCHEDULES.names(),
+                   help=f"learning-rate schedule (default {d.schedule}; warm-up: a tenth of the steps, at most 300)")
+    p.add_argument("--jobs", type=int, default=1,
+                   help="train this many runs at once, one process each (default 1; each uses --threads threads)")
     p.add_argument("--eval-pairs", type=int, default=d.eval_pairs, help=f"pairs per frozen set (default {d.eval_pairs}; full: 1000)")
     p.add_argument("--source", default=d.source, help=f"training images (default {d.source})")
     p.add_argument("--threads", type=int, default=d.threads, help="torch threads (default 1)")

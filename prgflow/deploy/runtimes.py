@@ -143,15 +143,21 @@ RUNTIMES.add("ort-fp32", _ort_fp32("ort-fp32", "separable"))
 RUNTIMES.add("ort-fp32-gridsample", _ort_fp32("ort-fp32-gridsample", "gridsample"))
 
 
+def int8_onnx(model: LoadedModel, cfg: RuntimeConfig, name: str = "ort-int8", **qcfg_kwargs) -> tuple[str, str]:
+    """``(path, description)`` of the model quantised by ONNX Runtime (QDQ unless ``quant_format`` says otherwise)."""
+    from prgflow.deploy.quantize import QuantConfig, quantize_model
+
+    qcfg = QuantConfig(source=cfg.calibration, n_pairs=cfg.calibration_pairs, **({"quant_format": "qdq"} | qcfg_kwargs))
+    path = os.path.join(workdir(cfg), f"{model.name}.{name}.onnx")
+    if not os.path.exists(path):  # one quantisation per model and workdir
+        quantize_model(fp32_onnx(model, cfg), model.in_channels, qcfg, path)
+    return path, qcfg.describe()
+
+
 def _ort_int8(name: str, qcfg_kwargs: dict):
     def factory(model: LoadedModel, cfg: RuntimeConfig) -> Runner:
-        from prgflow.deploy.quantize import QuantConfig, quantize_model
-
-        qcfg = QuantConfig(source=cfg.calibration, n_pairs=cfg.calibration_pairs, **qcfg_kwargs)
-        path = os.path.join(workdir(cfg), f"{model.name}.{name}.onnx")
-        if not os.path.exists(path):  # one quantisation per model and workdir
-            quantize_model(fp32_onnx(model, cfg), model.in_channels, qcfg, path)
-        return ort_runner(name, path, cfg, qcfg.describe())
+        path, notes = int8_onnx(model, cfg, name, **qcfg_kwargs)
+        return ort_runner(name, path, cfg, notes)
 
     return factory
 
@@ -160,6 +166,22 @@ def _ort_int8(name: str, qcfg_kwargs: dict):
 RUNTIMES.add("ort-int8", _ort_int8("ort-int8", dict(quant_format="qdq")))
 RUNTIMES.add("ort-int8-qop", _ort_int8("ort-int8-qop", dict(quant_format="qoperator")))
 RUNTIMES.add("ort-int8-s8s8", _ort_int8("ort-int8-s8s8", dict(quant_format="qdq", activation_type="int8")))
+
+
+def _openvino(name: str, int8: bool):
+    def factory(model: LoadedModel, cfg: RuntimeConfig) -> Runner:
+        from prgflow.deploy.openvino_runtime import openvino_runner_fn
+
+        path = int8_onnx(model, cfg)[0] if int8 else fp32_onnx(model, cfg)
+        fn, notes = openvino_runner_fn(path, cfg.threads)
+        return Runner(name, fn, path, notes + (", the QDQ int8 graph of ort-int8" if int8 else ", fp32, separable warp"))
+
+    return factory
+
+
+# OpenVINO (optional extra prgflow[openvino]) on the same ONNX graphs
+RUNTIMES.add("openvino-fp32", _openvino("openvino-fp32", int8=False))
+RUNTIMES.add("openvino-int8", _openvino("openvino-int8", int8=True))
 
 
 @RUNTIMES.register("tflite")

@@ -25,6 +25,8 @@ from prgflow.losses.compression import ProjectionWeights, projection_loss
 from prgflow.losses.transforms import network_input
 from prgflow.models import create_model
 from prgflow.training.checkpoint import save_weights
+from prgflow.training.config import TrainConfig
+from prgflow.training.schedule import SCHEDULES
 
 log = logging.getLogger(__name__)
 
@@ -37,6 +39,8 @@ def train_projection(student_spec, budget, out_dir: str, weights: ProjectionWeig
     teacher = create_model(t_spec.arch, t_spec.size, t_spec.warps, in_ch)
     student = create_model(student_spec.arch, student_spec.size, student_spec.warps, in_ch)
     opt = torch.optim.Adam(list(teacher.parameters()) + list(student.parameters()), lr=budget.lr)
+    factor = SCHEDULES.get(budget.schedule)
+    sched = torch.optim.lr_scheduler.LambdaLR(opt, lambda s: factor(s, budget.steps, budget.warmup_steps, TrainConfig.min_lr_ratio))
     stream = StepBatches(
         StreamConfig(
             source=budget.source, gamma=resolve_gamma(student_spec.gamma), da_strength=1.0 if student_spec.da else 0.0,
@@ -54,6 +58,7 @@ def train_projection(student_spec, budget, out_dir: str, weights: ProjectionWeig
         opt.zero_grad(set_to_none=True)
         loss.backward()
         opt.step()
+        sched.step()
         losses.append(loss.item())
         if (step + 1) % 50 == 0:
             log.info("projection %s step %d: loss %.4f", os.path.basename(out_dir), step + 1, sum(losses[-50:]) / 50)

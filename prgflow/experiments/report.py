@@ -8,6 +8,7 @@ import os
 from prgflow.errors import ConfigError
 from prgflow.experiments.acc_combined import accuracy_rows, plot_acc_combined
 from prgflow.experiments.runner import Budget, Runner
+from prgflow.experiments.spec import TableSpec
 from prgflow.experiments.tables import FIGURES, TABLES
 from prgflow.experiments.writers import write_table
 from prgflow.io_utils import write_json_atomic
@@ -17,6 +18,18 @@ log = logging.getLogger(__name__)
 
 def known_names() -> list[str]:
     return TABLES.names() + list(FIGURES)
+
+
+def tables_of(names: list[str]) -> list[TableSpec]:
+    """The tables behind table or figure names (AccCombined reads DiffArchSmall and DiffArchLarge)."""
+    out: list[TableSpec] = []
+    for name in names:
+        if name not in known_names():
+            raise ConfigError(f"unknown table {name!r}; choose one of {', '.join(known_names())} or 'all'")
+        for t in (["DiffArchSmall", "DiffArchLarge"] if name == "AccCombined" else [name]):
+            if TABLES.get(t) not in out:
+                out.append(TABLES.get(t))
+    return out
 
 
 def header(budget: Budget, command: str, machine: str) -> list[str]:

@@ -24,6 +24,7 @@ import torch
 from prgflow.data.frozen import FrozenSet, frozen_set
 from prgflow.errors import ConfigError
 from prgflow.evaluation.deep import evaluate_model
+from prgflow.experiments.run_lock import run_lock
 from prgflow.experiments.spec import Column, Row, RunSpec, TableSpec
 from prgflow.io_utils import write_json_atomic
 from prgflow.losses.transforms import high_pass
@@ -48,13 +49,21 @@ class Budget:
     eval_pairs: int = 200
     eval_source: str = "embedded:test"
     threads: int = 1
+    schedule: str = "cosine"  # learning-rate schedule (prgflow.training.schedule), warm-up of warmup_steps
+
+    @property
+    def warmup_steps(self) -> int:
+        """Linear warm-up: a tenth of the run, at most 300 steps."""
+        return min(300, self.steps // 10)
 
     def training(self) -> dict:
         """The fields that change what a run learns (part of the run hash)."""
-        return {"steps": self.steps, "batch_size": self.batch_size, "lr": self.lr, "source": self.source, "seed": self.seed}
+        return {"steps": self.steps, "batch_size": self.batch_size, "lr": self.lr, "source": self.source, "seed": self.seed,
+                "schedule": self.schedule}
 
     def describe(self) -> str:
-        return (f"{self.steps} steps x batch {self.batch_size} (= {self.steps * self.batch_size} pairs), Adam lr {self.lr:g}, "
+        return (f"{self.steps} steps x batch {self.batch_size} (= {self.steps * self.batch_size} pairs), Adam lr {self.lr:g} "
+                f"({self.schedule} schedule, {self.warmup_steps} warm-up steps), "
                 f"train source `{self.source}`; evaluation on {self.eval_pairs} pairs per frozen set from `{self.eval_source}`")
 
 
@@ -87,22 +96,27 @@ class Runner:
             raise NotRun(spec.describe())
         if spec.teacher is not None and spec.method == "distill":
             self.ensure_trained(spec.teacher)
-        os.makedirs(out, exist_ok=True)
-        write_json_atomic(os.path.join(out, "spec.json"), {"spec": spec.as_dict(), "budget": self.budget.training()})
-        log.info("training %s -> %s", spec.describe(), out)
-        t0 = time.time()
+        with run_lock(out):
+            if _read_json(os.path.join(out, "done.json")):  # finished by another process while we waited
+                return out
+            write_json_atomic(os.path.join(out, "spec.json"), {"spec": spec.as_dict(), "budget": self.budget.training()})
+            log.info("training %s -> %s", spec.describe(), out)
+            t0 = time.time()
+            state = self._train(spec, out)
+            if state.get("finished"):
+                write_json_atomic(os.path.join(out, "done.json"), {"state": state, "seconds": time.time() - t0})
+        if not state.get("finished"):
+            raise ConfigError(f"run {out} stopped before its budget; rerun the same command to resume it")
+        return out
+
+    def _train(self, spec: RunSpec, out: str) -> dict:
         if spec.method == "projection":
             from prgflow.experiments.joint import train_projection
 
-            state = train_projection(spec, self.budget, out)
-        else:
-            from prgflow.training import train
+            return train_projection(spec, self.budget, out)
+        from prgflow.training import train
 
-            state = train(self.train_config(spec, out), resume=True, progress=False)
-        if not state.get("finished"):
-            raise ConfigError(f"run {out} stopped before its budget; rerun the same command to resume it")
-        write_json_atomic(os.path.join(out, "done.json"), {"state": state, "seconds": time.time() - t0})
-        return out
+        return train(self.train_config(spec, out), resume=True, progress=False)
 
     def train_config(self, spec: RunSpec, out_dir: str):
         from prgflow.training import TrainConfig
@@ -119,6 +133,7 @@ class Runner:
         return TrainConfig(
             arch=spec.arch, size=spec.size, warps=spec.warps, grey=spec.grey, source=b.source, gamma=spec.gamma,
             da_strength=1.0 if spec.da else 0.0, batch_size=b.batch_size, lr=b.lr, loss=loss,
+            lr_schedule=b.schedule, warmup_steps=b.warmup_steps,
             steps_per_epoch=b.steps, epochs=1, max_steps=b.steps, checkpoint_every=max(b.steps // 4, 25),
             log_every=max(b.steps // 10, 1), seed=b.seed, out_dir=out_dir, threads=b.threads,
             tensorboard=False, val_pairs=min(64, b.eval_pairs), extra=extra,

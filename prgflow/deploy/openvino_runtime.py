@@ -1,0 +1,55 @@
+"""OpenVINO as an inference runtime (optional extra ``prgflow[openvino]``).
+
+OpenVINO reads the same ONNX graphs that ``prgflow export`` writes (the
+separable-warp fp32 graph, or the QDQ int8 one) and compiles them for the CPU
+with its own fused kernels.  At batch 1 on one thread it is the fastest runtime
+we measured for the small networks (docs/deployment.md).  Each batch size gets
+its own compiled, statically shaped model (compiled on first use, then reused),
+since a static shape is what OpenVINO optimises best.
+
+Settings (documented OpenVINO CPU properties): ``INFERENCE_NUM_THREADS`` =
+threads, ``NUM_STREAMS`` = 1, ``PERFORMANCE_HINT`` = ``LATENCY``,
+``INFERENCE_PRECISION_HINT`` = ``f32`` (no silent bf16/fp16 on CPUs that have
+them, so the numbers are the fp32 model's).
+"""
+
+from __future__ import annotations
+
+import importlib.util
+from typing import Callable
+
+import numpy as np
+
+from prgflow.errors import DeployError
+
+INSTALL_HINT = "install the optional extra: pip install 'prgflow[openvino]'"
+
+
+def available() -> bool:
+    return importlib.util.find_spec("openvino") is not None
+
+
+def openvino_runner_fn(onnx_path: str, threads: int) -> tuple[Callable[[np.ndarray], np.ndarray], str]:
+    """``(fn, notes)``: ``fn(x [B, 2C, 128, 128] float32) -> [B, 3] float64`` through OpenVINO on the CPU."""
+    if not available():
+        raise DeployError(f"the OpenVINO runtime needs the openvino package; {INSTALL_HINT}")
+    import openvino as ov
+
+    core = ov.Core()
+    props = {"INFERENCE_NUM_THREADS": int(threads), "NUM_STREAMS": 1, "PERFORMANCE_HINT": "LATENCY",
+             "INFERENCE_PRECISION_HINT": "f32"}
+    requests: dict[tuple[int, ...], object] = {}
+
+    def request(shape: tuple[int, ...]):
+        if shape not in requests:
+            model = core.read_model(onnx_path)
+            model.reshape(list(shape))
+            requests[shape] = core.compile_model(model, "CPU", props).create_infer_request()
+        return requests[shape]
+
+    def run(x: np.ndarray) -> np.ndarray:
+        req = request(tuple(x.shape))
+        req.infer({0: x})
+        return np.array(req.get_output_tensor(0).data, dtype=np.float64)
+
+    return run, f"openvino {ov.__version__.split('-')[0]}, CPU plugin, static shape per batch"

@@ -1,0 +1,61 @@
+"""One trainer per run folder: a lock file holding the owner's process id.
+
+Two ``prgflow experiments`` commands (or the workers of ``--jobs N``) may ask
+for the same run: the first takes ``<run>/train.lock``; the second gets a
+clear error instead of two processes writing one checkpoint.  A lock whose
+process is gone (a killed job) is taken over, so a resumed command never has
+to clean up by hand.
+"""
+
+from __future__ import annotations
+
+import os
+from contextlib import contextmanager
+from typing import Iterator
+
+from prgflow.errors import ConfigError
+
+LOCK_NAME = "train.lock"
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # exists, owned by someone else
+        return True
+    return True
+
+
+def _holder(path: str) -> int | None:
+    try:
+        with open(path, encoding="utf-8") as f:
+            return int(f.read().strip() or "0") or None
+    except (FileNotFoundError, ValueError):
+        return None
+
+
+@contextmanager
+def run_lock(run_dir: str) -> Iterator[None]:
+    """Hold ``run_dir/train.lock`` while the body runs; raise if a live process holds it."""
+    path = os.path.join(run_dir, LOCK_NAME)
+    os.makedirs(run_dir, exist_ok=True)
+    for _ in range(2):
+        try:
+            fd = os.open(path, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
+        except FileExistsError:
+            pid = _holder(path)
+            if pid is not None and pid != os.getpid() and _alive(pid):
+                raise ConfigError(f"run {run_dir} is being trained by process {pid}; wait for it to finish "
+                                  f"(or remove {path} if that process is not a trainer)") from None
+            os.unlink(path)  # stale: its owner is gone
+            continue
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            f.write(str(os.getpid()))
+        break
+    try:
+        yield
+    finally:
+        if _holder(path) == os.getpid():
+            os.unlink(path)
