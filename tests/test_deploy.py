@@ -135,7 +135,7 @@ def test_every_fp32_runtime_agrees_with_torch(tmp_path):
         RUNTIMES.get("tensorrt")
 
 
-def test_openvino_runtimes_agree_with_torch_and_onnxruntime(tmp_path):
+def test_openvino_runtimes_agree_with_torch_and_onnxruntime(tmp_path, monkeypatch):
     pytest.importorskip("openvino")
     model = LoadedModel(tiny(), "tiny", 1, pretrained=False)
     x = network_input(*_frozen_inputs(4))
@@ -144,6 +144,10 @@ def test_openvino_runtimes_agree_with_torch_and_onnxruntime(tmp_path):
     ov = RUNTIMES.get("openvino-fp32")(model, cfg)
     assert np.abs(ov(x) - ref).max() < 1e-4
     assert np.abs(ov(x[:1]) - ref[:1]).max() < 1e-4  # a second batch size compiles a second static model
+    import prgflow.deploy.openvino_runtime as ovr
+
+    monkeypatch.setattr(ovr, "MAX_BATCH", 3)  # larger inputs go in zero-padded chunks
+    assert np.abs(RUNTIMES.get("openvino-fp32")(model, cfg)(x) - ref).max() < 1e-4
     ort8, ov8 = RUNTIMES.get("ort-int8")(model, cfg)(x), RUNTIMES.get("openvino-int8")(model, cfg)(x)
     assert np.abs(ov8 - ort8).max() < 5e-3  # the same QDQ graph; rounding may differ in the last int8 step
     assert 0 < np.abs(ov8 - ref).max() < 0.05  # int8 is not fp32, and close to it
@@ -221,3 +225,18 @@ def test_a_shipped_name_exports_the_trained_weights_not_random_ones() -> None:
     got = shipped.module.state_dict()
     assert all(torch.equal(got[k], ref[k]) for k in ref)
     assert not load_model("resnet:large:Tx2,Sx2").pretrained  # the explicit spec still gives random weights
+
+
+def test_profilers_find_the_convolutions_and_the_warp(tmp_path):
+    from prgflow.deploy.profile import PROFILERS, profile_markdown
+
+    path = str(tmp_path / "t.onnx")
+    export_onnx(tiny(), path, 1, ExportConfig(dynamic_batch=True))
+    runtimes = ["onnxruntime"] + (["openvino"] if __import__("importlib").util.find_spec("openvino") else [])
+    for rt in runtimes:
+        rows = PROFILERS[rt](path, runs=5, warmup=2)
+        ops = " ".join(r.op for r in rows)
+        assert "Conv" in ops and "MatMul" in ops, (rt, ops)  # 4 blocks of convolutions, 3 separable warps
+        assert all(r.us_per_run > 0 and r.nodes >= 1 for r in rows)
+        assert rows == sorted(rows, key=lambda r: -r.us_per_run)
+        assert "| operator |" in profile_markdown(rows, rt)

@@ -17,6 +17,7 @@ SUB_BENCHMARKS: dict[str, str] = {
     "pairs": "prgflow.cli.bench:add_pairs",
     "speed": "prgflow.cli.bench_speed:add_parser",
     "confidence": "prgflow.cli.bench:add_confidence",
+    "profile": "prgflow.cli.bench_profile:add_parser",
 }
 
 

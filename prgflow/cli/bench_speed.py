@@ -12,7 +12,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--models", default="", help="';'-separated MODEL specs (default: ARCH:SIZE:Tx2,Sx2 for every arch and size)")
     p.add_argument("--archs", default=DEFAULT_ARCHS)
     p.add_argument("--sizes", default="small,large")
-    p.add_argument("--runtimes", default="torch,ort-fp32,ort-int8", help="see prgflow.deploy.runtimes.RUNTIMES (add tflite if installed)")
+    p.add_argument("--runtimes", default="torch,ort-fp32,ort-int8", help="see prgflow.deploy.runtimes.RUNTIMES (add openvino-fp32,openvino-int8 or tflite if installed)")
     p.add_argument("--threads", default="1,0", help="comma-separated thread counts; 0 = all cores")
     p.add_argument("--batches", default="1,32")
     p.add_argument("--baselines", default="orb,fft", help="classical methods timed in the same run ('' for none)")

@@ -20,6 +20,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--calibration", default="embedded:train+procedural", help="image source of the calibration pairs")
     p.add_argument("--calibration-pairs", type=int, default=256)
     p.add_argument("--accuracy-pairs", type=int, default=1000, help="pairs per frozen set for the int8 accuracy change (0: skip)")
+    p.add_argument("--accuracy-runtime", choices=("onnxruntime", "openvino"), default="onnxruntime",
+                   help="runtime that runs both graphs for the accuracy change (openvino: the optional extra)")
     p.add_argument("--edgetpu", action="store_true", help="list the operators an Edge TPU would not run")
     p.set_defaults(func=run)
 
@@ -75,7 +77,15 @@ def _int8_onnx(args: argparse.Namespace, model, fp32: str, out: str) -> str:
     print(f"wrote {out}: {qc.describe()}")
     if args.accuracy_pairs > 0:
         rc = RuntimeConfig(threads=os.cpu_count() or 1)
-        rows = accuracy_change(ort_runner("fp32", fp32, rc, ""), ort_runner("int8", out, rc, ""), model.in_channels, args.accuracy_pairs)
+        if args.accuracy_runtime == "openvino":
+            from prgflow.deploy.openvino_runtime import openvino_runner_fn
+            from prgflow.deploy.runtimes import Runner
+
+            runners = [Runner(n, openvino_runner_fn(p, rc.threads)[0], p) for n, p in (("fp32", fp32), ("int8", out))]
+        else:
+            runners = [ort_runner("fp32", fp32, rc, ""), ort_runner("int8", out, rc, "")]
+        rows = accuracy_change(*runners, model.in_channels, args.accuracy_pairs)
+        print(f"accuracy change on the frozen sets, both graphs run by {args.accuracy_runtime}:")
         print(f"{'set':14} {'fp32 Es':>8} {'int8 Es':>8} {'dEs':>6} {'fp32 Et':>8} {'int8 Et':>8} {'dEt':>6}  (median, paper px)")
         for r in rows:
             print(f"{r['set']:14} {r['fp32_e_scale']:8.2f} {r['int8_e_scale']:8.2f} {r['delta_e_scale']:+6.2f} "

@@ -29,11 +29,16 @@ def available() -> bool:
     return importlib.util.find_spec("openvino") is not None
 
 
+MAX_BATCH = 64  # larger inputs run in chunks of this many pairs (one compiled model, bounded memory)
+
+
 def openvino_runner_fn(onnx_path: str, threads: int) -> tuple[Callable[[np.ndarray], np.ndarray], str]:
     """``(fn, notes)``: ``fn(x [B, 2C, 128, 128] float32) -> [B, 3] float64`` through OpenVINO on the CPU."""
     if not available():
         raise DeployError(f"the OpenVINO runtime needs the openvino package; {INSTALL_HINT}")
     import openvino as ov
+
+    from prgflow.deploy.runtimes import in_static_batches
 
     core = ov.Core()
     props = {"INFERENCE_NUM_THREADS": int(threads), "NUM_STREAMS": 1, "PERFORMANCE_HINT": "LATENCY",
@@ -47,9 +52,14 @@ def openvino_runner_fn(onnx_path: str, threads: int) -> tuple[Callable[[np.ndarr
             requests[shape] = core.compile_model(model, "CPU", props).create_infer_request()
         return requests[shape]
 
-    def run(x: np.ndarray) -> np.ndarray:
+    def run_one(x: np.ndarray) -> np.ndarray:
         req = request(tuple(x.shape))
         req.infer({0: x})
         return np.array(req.get_output_tensor(0).data, dtype=np.float64)
+
+    chunked = in_static_batches(run_one, MAX_BATCH)
+
+    def run(x: np.ndarray) -> np.ndarray:
+        return run_one(x) if len(x) <= MAX_BATCH else chunked(x)
 
     return run, f"openvino {ov.__version__.split('-')[0]}, CPU plugin, static shape per batch"

@@ -1,0 +1,53 @@
+"""``prgflow bench profile MODEL``: per-operator time of the exported graph in ONNX Runtime and/or OpenVINO."""
+
+from __future__ import annotations
+
+import argparse
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("profile", help="where the time goes: per-operator kernel time of a model's ONNX graph")
+    p.add_argument("model", help="pretrained name, checkpoint, registered architecture or ARCH:SIZE:WARPS (speed only)")
+    p.add_argument("--runtimes", default="onnxruntime", help="comma-separated: onnxruntime, openvino")
+    p.add_argument("--int8", action="store_true", help="profile the QDQ int8 graph instead of the fp32 one")
+    p.add_argument("--threads", type=int, default=1)
+    p.add_argument("--batch", type=int, default=1)
+    p.add_argument("--runs", type=int, default=300)
+    p.add_argument("--workdir", default="", help="folder for the exported graphs (default: a fresh temporary one)")
+    p.add_argument("--markdown", metavar="PATH", default="", help="also write the tables here")
+    p.add_argument("--json", metavar="PATH", default="")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from prgflow.deploy.loading import load_model
+    from prgflow.deploy.profile import PROFILERS, profile_markdown
+    from prgflow.deploy.runtimes import RuntimeConfig, fp32_onnx, int8_onnx
+    from prgflow.deploy.speed import machine_name
+    from prgflow.errors import InputError
+    from prgflow.io_utils import write_json_atomic, write_text_atomic
+
+    names = [r.strip() for r in args.runtimes.split(",") if r.strip()]
+    unknown = [r for r in names if r not in PROFILERS]
+    if unknown or not names:
+        raise InputError(f"unknown runtime(s) {unknown or names}; choose from {', '.join(PROFILERS)}")
+    if args.threads < 1 or args.batch < 1 or args.runs < 1:
+        raise InputError("--threads, --batch and --runs must be >= 1")
+    model = load_model(args.model)
+    cfg = RuntimeConfig(threads=args.threads, workdir=args.workdir)
+    path = int8_onnx(model, cfg)[0] if args.int8 else fp32_onnx(model, cfg)
+    machine = machine_name()
+    parts, doc = [], {"model": model.name, "graph": "int8 QDQ" if args.int8 else "fp32 separable", "machine": machine,
+                      "threads": args.threads, "batch": args.batch, "runs": args.runs, "profiles": {}}
+    for rt in names:
+        rows = PROFILERS[rt](path, threads=args.threads, runs=args.runs, batch=args.batch)
+        title = f"{model.name}, {doc['graph']} graph, {rt}, {args.threads} thread(s), batch {args.batch}"
+        parts.append(profile_markdown(rows, title))
+        doc["profiles"][rt] = [r.as_dict() for r in rows]
+    text = f"Machine: {machine}\n\n" + "\n".join(parts)
+    print(text)
+    if args.markdown:
+        write_text_atomic(args.markdown, text)
+    if args.json:
+        write_json_atomic(args.json, doc)
+    return 0
