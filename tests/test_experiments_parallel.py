@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import subprocess
+import time
 import sys
 
 import pytest
@@ -58,3 +59,41 @@ def test_parallel_training_finishes_every_run_once(tmp_path):
     for spec in (STUDENT, TEACHER, DISTILLED):  # the teacher was trained for the distilled student
         assert os.path.isfile(os.path.join(runner.run_dir(spec), "done.json"))
         assert not os.path.exists(os.path.join(runner.run_dir(spec), LOCK_NAME))
+
+
+def _running(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    try:  # an exited process that nobody has reaped yet (a zombie) has ended too
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return True
+
+
+def test_workers_end_when_their_parent_is_killed(tmp_path):
+    script = (
+        "import os, multiprocessing, time\n"
+        "from concurrent.futures import ProcessPoolExecutor\n"
+        "from prgflow.experiments.parallel import exit_with_parent\n"
+        "if __name__ == '__main__':\n"
+        "    pool = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context('spawn'),\n"
+        "                               initializer=exit_with_parent, initargs=(os.getpid(), 0.2))\n"
+        "    print(pool.submit(os.getpid).result(), flush=True)\n"
+        "    pool.submit(time.sleep, 120)\n"
+        "    time.sleep(0.5)\n"
+        "    os._exit(0)  # the parent dies without shutting the pool down\n"
+    )
+    path = tmp_path / "parent.py"
+    path.write_text(script)
+    out = subprocess.run([sys.executable, str(path)], capture_output=True, text=True, timeout=120)
+    worker = int(out.stdout.split()[0])
+    deadline = time.time() + 30
+    while time.time() < deadline:
+        if not _running(worker):
+            return  # the orphaned worker ended by itself
+        time.sleep(0.2)
+    os.kill(worker, 9)
+    pytest.fail("the orphaned worker kept running after its parent died")

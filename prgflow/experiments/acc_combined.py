@@ -59,7 +59,9 @@ def plot_acc_combined(small: list[dict], large: list[dict], path: str, subtitle:
         ax.set_title(label)
         ax.axhline(0, color="k", lw=0.5)
     axes[0].legend(fontsize=7)
-    fig.suptitle(subtitle, fontsize=8)
+    import textwrap
+
+    fig.suptitle("\n".join(textwrap.wrap(subtitle, 180)), fontsize=8)  # the command and budget, on as many lines as they need
     fig.tight_layout()
     with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=110, format="png")

@@ -12,6 +12,8 @@ from __future__ import annotations
 
 import multiprocessing
 import os
+import threading
+import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 
 from prgflow.experiments.runner import Budget, Runner
@@ -24,6 +26,24 @@ def runs_of(tables: list[TableSpec]) -> list[RunSpec]:
     for t in tables:
         out.extend(s for s in t.runs() if s not in out)
     return out
+
+
+def exit_with_parent(parent_pid: int, poll_s: float = 2.0) -> None:
+    """Worker initializer: end this worker when the process that started it is gone.
+
+    A killed ``prgflow experiments`` (``kill PID``, a lost SSH session) would
+    otherwise leave its workers training; they are re-parented, so a changed
+    ``os.getppid()`` means the parent died.  Checkpoints are written
+    atomically and a dead trainer's run lock is taken over, so the rerun
+    resumes where they stopped.
+    """
+
+    def watch() -> None:
+        while os.getppid() == parent_pid:
+            time.sleep(poll_s)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="exit-with-parent", daemon=True).start()
 
 
 def _train_one(spec: RunSpec, budget: Budget, runs_dir: str) -> str:
@@ -57,7 +77,7 @@ def train_parallel(specs: list[RunSpec], budget: Budget, runs_dir: str, jobs: in
     failed: dict[RunSpec, str] = {}
     bar = tqdm(total=len(todo), desc=f"training runs ({jobs} jobs)", unit="run", disable=not progress)
     ctx = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=jobs, mp_context=ctx) as pool:
+    with ProcessPoolExecutor(max_workers=jobs, mp_context=ctx, initializer=exit_with_parent, initargs=(os.getpid(),)) as pool:
         for wave in _waves(todo):
             wave = [s for s in wave if s.teacher is None or s.method != "distill" or s.teacher not in failed]
             futures = {pool.submit(_train_one, s, budget, runs_dir): s for s in wave}
