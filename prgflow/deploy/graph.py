@@ -59,7 +59,7 @@ def _separable(img, a, tx, ty, u, v, jx, jy) -> torch.Tensor:
     src_v = (v - ty[:, None]) / a[:, None]
     wy = hat_weights(((src_v + 1) * h - 1) / 2, jy)  # [B, H_out, H_in]; pixel = ((X + 1) W - 1) / 2
     # W_x^T built in place ([B, W_in, W_out]; the hat is symmetric): no Transpose node in the graph
-    wx_t = torch.relu(1.0 - torch.abs(jx.unsqueeze(-1) - (((src_u + 1) * w - 1) / 2).unsqueeze(1)))
+    wx_t = hat_weights(jx.unsqueeze(0), (((src_u + 1) * w - 1) / 2).unsqueeze(1))
     return wy.unsqueeze(1) @ img @ wx_t.unsqueeze(1)
 
 

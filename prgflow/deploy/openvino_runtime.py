@@ -29,6 +29,12 @@ def available() -> bool:
     return importlib.util.find_spec("openvino") is not None
 
 
+def cpu_properties(threads: int) -> dict:
+    """The compile properties of every OpenVINO model here (see the module docstring)."""
+    return {"INFERENCE_NUM_THREADS": int(threads), "NUM_STREAMS": 1, "PERFORMANCE_HINT": "LATENCY",
+            "INFERENCE_PRECISION_HINT": "f32"}
+
+
 MAX_BATCH = 64  # larger inputs run in chunks of this many pairs (one compiled model, bounded memory)
 
 
@@ -41,8 +47,7 @@ def openvino_runner_fn(onnx_path: str, threads: int) -> tuple[Callable[[np.ndarr
     from prgflow.deploy.runtimes import in_static_batches
 
     core = ov.Core()
-    props = {"INFERENCE_NUM_THREADS": int(threads), "NUM_STREAMS": 1, "PERFORMANCE_HINT": "LATENCY",
-             "INFERENCE_PRECISION_HINT": "f32"}
+    props = cpu_properties(threads)
     requests: dict[tuple[int, ...], object] = {}
 
     def request(shape: tuple[int, ...]):

@@ -78,7 +78,7 @@ def profile_onnxruntime(onnx_path: str, threads: int = 1, runs: int = 300, warmu
 
 
 def profile_openvino(onnx_path: str, threads: int = 1, runs: int = 300, warmup: int = 50, batch: int = 1) -> list[OpTime]:
-    from prgflow.deploy.openvino_runtime import INSTALL_HINT, available
+    from prgflow.deploy.openvino_runtime import INSTALL_HINT, available, cpu_properties
 
     if not available():
         raise DeployError(f"profiling OpenVINO needs the openvino package; {INSTALL_HINT}")
@@ -88,8 +88,7 @@ def profile_openvino(onnx_path: str, threads: int = 1, runs: int = 300, warmup: 
     core = ov.Core()
     model = core.read_model(onnx_path)
     model.reshape(list(x.shape))
-    req = core.compile_model(model, "CPU", {"INFERENCE_NUM_THREADS": threads, "NUM_STREAMS": 1, "PERFORMANCE_HINT": "LATENCY",
-                                            "INFERENCE_PRECISION_HINT": "f32", "PERF_COUNT": True}).create_infer_request()
+    req = core.compile_model(model, "CPU", cpu_properties(threads) | {"PERF_COUNT": True}).create_infer_request()
     total: dict[str, float] = collections.defaultdict(float)
     count: collections.Counter = collections.Counter()
     for i in range(warmup + runs):

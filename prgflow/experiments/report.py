@@ -16,6 +16,9 @@ from prgflow.io_utils import write_json_atomic
 log = logging.getLogger(__name__)
 
 
+ACC_COMBINED_TABLES = (("small", "DiffArchSmall"), ("large", "DiffArchLarge"))  # Fig. AccCombined reads these
+
+
 def known_names() -> list[str]:
     return TABLES.names() + list(FIGURES)
 
@@ -26,7 +29,7 @@ def tables_of(names: list[str]) -> list[TableSpec]:
     for name in names:
         if name not in known_names():
             raise ConfigError(f"unknown table {name!r}; choose one of {', '.join(known_names())} or 'all'")
-        for t in (["DiffArchSmall", "DiffArchLarge"] if name == "AccCombined" else [name]):
+        for t in ([t for _, t in ACC_COMBINED_TABLES] if name == "AccCombined" else [name]):
             if TABLES.get(t) not in out:
                 out.append(TABLES.get(t))
     return out
@@ -52,7 +55,7 @@ def run_named(name: str, budget: Budget, runs_dir: str, out_dir: str, command: s
         lines.append("Written with --no-train: cells of runs not done at this budget read '-' (not run).")
     if name == "AccCombined":
         data = {}
-        for size, tname in (("small", "DiffArchSmall"), ("large", "DiffArchLarge")):
+        for size, tname in ACC_COMBINED_TABLES:
             rows = runner.run_table(TABLES.get(tname))
             data[size] = {"ours": accuracy_rows(rows, "ours"), "paper": accuracy_rows(rows, "paper")}
         png = os.path.join(out_dir, "AccCombined.png")

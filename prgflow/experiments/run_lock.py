@@ -49,11 +49,16 @@ def run_lock(run_dir: str) -> Iterator[None]:
             if pid is not None and pid != os.getpid() and _alive(pid):
                 raise ConfigError(f"run {run_dir} is being trained by process {pid}; wait for it to finish "
                                   f"(or remove {path} if that process is not a trainer)") from None
-            os.unlink(path)  # stale: its owner is gone
+            try:
+                os.unlink(path)  # stale: its owner is gone
+            except FileNotFoundError:
+                pass
             continue
         with os.fdopen(fd, "w", encoding="utf-8") as f:
             f.write(str(os.getpid()))
         break
+    else:  # another process took the stale lock between our two tries
+        raise ConfigError(f"run {run_dir} was just locked by another process; rerun the command once it has finished")
     try:
         yield
     finally:
