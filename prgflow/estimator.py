@@ -26,7 +26,7 @@ import torch
 from prgflow.data.pairs import PATCH_SIZE
 from prgflow.errors import CheckpointError, InputError
 from prgflow.metrics import TRUE_TRANS_PX
-from prgflow.models import ModelSpec, create_model
+from prgflow.models import ModelSpec, create_model_from_spec
 from prgflow.models.budget import Widths
 from prgflow.training.checkpoint import load_weights
 
@@ -51,6 +51,7 @@ def spec_from_config(cfg: dict) -> ModelSpec:
         in_channels=1 if cfg.get("grey", True) else 3,
         inverse_compositional=cfg.get("inverse_compositional", True),
         widths=Widths(**w) if w else None,
+        resolution=int(cfg.get("resolution", 128)),
     )
 
 
@@ -118,7 +119,7 @@ class Estimator:
         weights, cfg, name = _resolve(name_or_path)
         spec = spec_from_config(cfg)
         dev = torch.device(device or ("cuda" if torch.cuda.is_available() else "cpu"))
-        model = create_model(spec.arch, spec.size, spec.warps, spec.in_channels, spec.inverse_compositional, spec.widths)
+        model = create_model_from_spec(spec)
         load_weights(model, weights)
         model.eval().to(dev)
         return cls(model, spec, name, dev, cfg)

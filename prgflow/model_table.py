@@ -34,7 +34,8 @@ def model_rows(pattern: str = "*") -> list[dict]:
         if not fnmatch.fnmatch(spec.name, pattern):
             continue
         m = create_model_from_spec(spec)
-        paper = PAPER_SIZES.get((spec.arch, spec.size, spec.warps))
+        # the half-resolution variants are ours: no paper row to compare with
+        paper = PAPER_SIZES.get((spec.arch, spec.size, spec.warps)) if spec.resolution == 128 else None
         rows.append({
             "name": spec.name, "arch": spec.arch, "size": spec.size, "warps": spec.warps,
             "params": count_params(m), "mb": round(model_mb(m), 4),

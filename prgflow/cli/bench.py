@@ -18,6 +18,7 @@ SUB_BENCHMARKS: dict[str, str] = {
     "speed": "prgflow.cli.bench_speed:add_parser",
     "confidence": "prgflow.cli.bench:add_confidence",
     "profile": "prgflow.cli.bench_profile:add_parser",
+    "accuracy": "prgflow.cli.bench_accuracy:add_parser",
 }
 
 

@@ -12,6 +12,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--models", default="", help="';'-separated MODEL specs (default: ARCH:SIZE:Tx2,Sx2 for every arch and size)")
     p.add_argument("--archs", default=DEFAULT_ARCHS)
     p.add_argument("--sizes", default="small,large")
+    p.add_argument("--resolutions", default="128", help="comma-separated working resolutions: 128 (the paper), 64 (the -half variants)")
     p.add_argument("--runtimes", default="torch,ort-fp32,ort-int8", help="see prgflow.deploy.runtimes.RUNTIMES (add openvino-fp32,openvino-int8 or tflite if installed)")
     p.add_argument("--threads", default="1,0", help="comma-separated thread counts; 0 = all cores")
     p.add_argument("--batches", default="1,32")
@@ -55,7 +56,13 @@ def run(args: argparse.Namespace) -> int:
     if args.models:  # warp configurations contain commas, so MODEL specs are separated by ';'
         models = tuple(m.strip() for m in args.models.split(";") if m.strip())
     else:
-        models = tuple(f"{a}:{s}:Tx2,Sx2" for s in _names(args.sizes) for a in _names(args.archs))
+        from prgflow.errors import InputError
+
+        res = _ints(args.resolutions)
+        if not res or any(r not in (128, 64) for r in res):
+            raise InputError(f"--resolutions takes 128 and/or 64, not {args.resolutions!r}")
+        suffix = {128: "", 64: ":half"}
+        models = tuple(f"{a}:{s}:Tx2,Sx2{suffix[r]}" for r in res for s in _names(args.sizes) for a in _names(args.archs))
     machine = args.machine or machine_name()
     cfg = SpeedConfig(models=models, runtimes=_names(args.runtimes), threads=_ints(args.threads), batches=_ints(args.batches),
                       repeats=args.repeats, round_s=args.round_s, baselines=_names(args.baselines), isa_settings=_names(args.isa),

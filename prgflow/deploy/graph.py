@@ -19,6 +19,10 @@ first; output ``[s, tx, ty]`` per block in the normalised coordinates of the
 300 px crop (prgflow.data.pairs).  Normalised coordinates are
 ``align_corners=False`` ([-1, 1] at the outer pixel edges); on the 128 px patch
 the translation is ``t / r`` with ``r = 128 / 300`` (prgflow.models.stack).
+The half-resolution variant (``resolution=64``) starts with the 2 x 2 box
+average as two constant matrix products, ``B @ P @ B^T`` (``B``: [64, 128],
+0.5 at ``(i, 2i)`` and ``(i, 2i + 1)``), equal to ``avg_pool2d(P, 2)``, and
+warps its 64 px patches with 64 x 64 matrices.
 A stack with a yaw block (similarity) keeps the network's own ``grid_sample`` warp.
 """
 
@@ -40,6 +44,15 @@ def pixel_centres(size: int) -> torch.Tensor:
 def hat_weights(src_px: torch.Tensor, pixels: torch.Tensor) -> torch.Tensor:
     """``[B, N]`` source pixel coordinates -> ``[B, N, len(pixels)]`` weights ``max(0, 1 - |p - j|)``."""
     return torch.relu(1.0 - torch.abs(src_px.unsqueeze(-1) - pixels))
+
+
+def box_average_matrix(size_in: int, size_out: int) -> torch.Tensor:
+    """``[size_out, size_in]``: row ``i`` averages input pixels ``[i f, (i + 1) f)``, ``f = size_in / size_out``."""
+    f = size_in // size_out
+    if f * size_out != size_in:
+        raise DeployError(f"{size_out} px does not divide {size_in} px")
+    rows = torch.arange(size_in) // f
+    return (rows.unsqueeze(0) == torch.arange(size_out).unsqueeze(1)).to(torch.float32) / f
 
 
 def separable_warp(img: torch.Tensor, a: torch.Tensor, tx: torch.Tensor, ty: torch.Tensor) -> torch.Tensor:
@@ -81,9 +94,13 @@ class DeployNet(nn.Module):
         self.c = int(net.in_channels)
         self.ic = bool(net.inverse_compositional)
         self.inv_ratio = 1.0 / float(net.crop_ratio)
+        self.resolution = int(getattr(net, "resolution", 128))
         # constant grids as buffers: no arange in the graph (TFLite has no IOTA kernel)
-        self.register_buffer("u", pixel_centres(128), persistent=False)
-        self.register_buffer("j", torch.arange(128, dtype=torch.float32), persistent=False)
+        self.register_buffer("u", pixel_centres(self.resolution), persistent=False)
+        self.register_buffer("j", torch.arange(self.resolution, dtype=torch.float32), persistent=False)
+        box = box_average_matrix(128, self.resolution)
+        self.register_buffer("box", box, persistent=False)
+        self.register_buffer("box_t", box.t().contiguous(), persistent=False)
 
     def block_input(self, inp: torch.Tensor) -> torch.Tensor:
         # the network's own per-block input normalisation (PRGFlowNet._standardise)
@@ -91,6 +108,8 @@ class DeployNet(nn.Module):
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         c = self.c
+        if self.resolution != x.shape[-1]:
+            x = self.box @ x @ self.box_t  # = avg_pool2d (PRGFlowNet.forward)
         p1, p2 = x[:, :c], x[:, c:]
         b = x.shape[0]
         a = torch.ones(b, dtype=x.dtype, device=x.device)

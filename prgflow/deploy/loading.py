@@ -2,8 +2,9 @@
 
 A shipped model's name (``resnet4-t2s2-large``) loads its trained weights, even
 though an architecture of the same name is registered.  ``ARCH:SIZE:WARPS``
-(e.g. ``resnet:small:Tx2,Sx2``) and registered architecture names that no
-shipped model has (``squeezenet4-t2s2-small``) give *random* weights: fine for
+(e.g. ``resnet:small:Tx2,Sx2``; ``ARCH:SIZE:WARPS:half`` for the 64 px variant)
+and architecture names that no shipped model has (``squeezenet4-t2s2-small``,
+``vanilla1-ps1-small-half``) give *random* weights: fine for
 speed, meaningless for accuracy.  Their zero-initialised last layers (IC-STN identity start) are
 re-drawn from a seeded normal so that the warps between blocks are not the
 identity, which keeps parity checks and quantisation ranges honest.
@@ -38,12 +39,12 @@ def randomize_zero_layers(model: nn.Module, seed: int = 0, std: float = 1e-3) ->
     return model
 
 
-def random_model(arch: str, size: str, warps: str, seed: int = 0) -> LoadedModel:
+def random_model(arch: str, size: str, warps: str, seed: int = 0, resolution: int = 128) -> LoadedModel:
     from prgflow.models import create_model
 
     with torch.random.fork_rng():  # the same random weights in every process, global RNG untouched
         torch.manual_seed(seed)
-        model = randomize_zero_layers(create_model(arch, size, warps), seed).eval()
+        model = randomize_zero_layers(create_model(arch, size, warps, resolution=resolution), seed).eval()
     spec = getattr(model, "spec", None)
     name = spec.name if spec is not None else f"{arch}-{warps}-{size}"
     return LoadedModel(model, name, int(getattr(model, "in_channels", 1)), pretrained=False)
@@ -51,14 +52,16 @@ def random_model(arch: str, size: str, warps: str, seed: int = 0) -> LoadedModel
 
 def load_model(spec: str, seed: int = 0) -> LoadedModel:
     """Resolve ``spec`` (see module docstring)."""
-    from prgflow.models import list_models, spec_from_name
+    from prgflow.models import spec_from_name
 
-    if not os.path.exists(spec) and spec.count(":") == 2:
-        arch, size, warps = spec.split(":")
-        return random_model(arch, size, warps, seed)
-    if spec in list_models() and not _is_shipped(spec):
+    if not os.path.exists(spec) and spec.count(":") in (2, 3):
+        arch, size, warps, *res = spec.split(":")
+        if res and res[0] != "half":
+            raise ConfigError(f"{spec!r}: the fourth field can only be 'half' (the 64 px variant)")
+        return random_model(arch, size, warps, seed, resolution=64 if res else 128)
+    if not os.path.exists(spec) and not _is_shipped(spec) and _is_architecture(spec):
         s = spec_from_name(spec)
-        return random_model(s.arch, s.size, s.warps, seed)
+        return random_model(s.arch, s.size, s.warps, seed, resolution=s.resolution)
     try:
         from prgflow.estimator import Estimator
     except ImportError:
@@ -76,6 +79,18 @@ def load_model(spec: str, seed: int = 0) -> LoadedModel:
     model.eval()
     name = getattr(est, "name", None) or os.path.splitext(os.path.basename(spec))[0]
     return LoadedModel(model, str(name), int(getattr(model, "in_channels", 1)), pretrained=True)
+
+
+def _is_architecture(name: str) -> bool:
+    from prgflow.models import list_models, spec_from_name
+
+    if name in list_models():
+        return True
+    try:
+        spec_from_name(name)
+    except ConfigError:
+        return False
+    return True
 
 
 def _is_shipped(name: str) -> bool:

@@ -9,8 +9,12 @@ since a static shape is what OpenVINO optimises best.
 
 Settings (documented OpenVINO CPU properties): ``INFERENCE_NUM_THREADS`` =
 threads, ``NUM_STREAMS`` = 1, ``PERFORMANCE_HINT`` = ``LATENCY``,
-``INFERENCE_PRECISION_HINT`` = ``f32`` (no silent bf16/fp16 on CPUs that have
-them, so the numbers are the fp32 model's).
+``INFERENCE_PRECISION_HINT`` = ``f32`` by default (no silent bf16/fp16 on CPUs
+that have them, so the numbers are the fp32 model's), or ``bf16`` for the
+``openvino-bf16`` runtime: the fp32 graph run with bfloat16 weights and
+activations, on AMX tiles where the CPU has them (Intel Sapphire Rapids and
+later; see ``prgflow bench speed``'s machine line).  Its accuracy change is
+measured like int8's (``prgflow export --accuracy-runtime openvino-bf16``).
 """
 
 from __future__ import annotations
@@ -29,16 +33,21 @@ def available() -> bool:
     return importlib.util.find_spec("openvino") is not None
 
 
-def cpu_properties(threads: int) -> dict:
+PRECISIONS = ("f32", "bf16")
+
+
+def cpu_properties(threads: int, precision: str = "f32") -> dict:
     """The compile properties of every OpenVINO model here (see the module docstring)."""
+    if precision not in PRECISIONS:
+        raise DeployError(f"OpenVINO inference precision must be one of {PRECISIONS}, not {precision!r}")
     return {"INFERENCE_NUM_THREADS": int(threads), "NUM_STREAMS": 1, "PERFORMANCE_HINT": "LATENCY",
-            "INFERENCE_PRECISION_HINT": "f32"}
+            "INFERENCE_PRECISION_HINT": precision}
 
 
 MAX_BATCH = 64  # larger inputs run in chunks of this many pairs (one compiled model, bounded memory)
 
 
-def openvino_runner_fn(onnx_path: str, threads: int) -> tuple[Callable[[np.ndarray], np.ndarray], str]:
+def openvino_runner_fn(onnx_path: str, threads: int, precision: str = "f32") -> tuple[Callable[[np.ndarray], np.ndarray], str]:
     """``(fn, notes)``: ``fn(x [B, 2C, 128, 128] float32) -> [B, 3] float64`` through OpenVINO on the CPU."""
     if not available():
         raise DeployError(f"the OpenVINO runtime needs the openvino package; {INSTALL_HINT}")
@@ -47,7 +56,7 @@ def openvino_runner_fn(onnx_path: str, threads: int) -> tuple[Callable[[np.ndarr
     from prgflow.deploy.runtimes import in_static_batches
 
     core = ov.Core()
-    props = cpu_properties(threads)
+    props = cpu_properties(threads, precision)
     requests: dict[tuple[int, ...], object] = {}
 
     def request(shape: tuple[int, ...]):
@@ -67,4 +76,4 @@ def openvino_runner_fn(onnx_path: str, threads: int) -> tuple[Callable[[np.ndarr
     def run(x: np.ndarray) -> np.ndarray:
         return run_one(x) if len(x) <= MAX_BATCH else chunked(x)
 
-    return run, f"openvino {ov.__version__.split('-')[0]}, CPU plugin, static shape per batch"
+    return run, f"openvino {ov.__version__.split('-')[0]}, CPU plugin, {precision} inference, static shape per batch"

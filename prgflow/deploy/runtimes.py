@@ -168,19 +168,20 @@ RUNTIMES.add("ort-int8-qop", _ort_int8("ort-int8-qop", dict(quant_format="qopera
 RUNTIMES.add("ort-int8-s8s8", _ort_int8("ort-int8-s8s8", dict(quant_format="qdq", activation_type="int8")))
 
 
-def _openvino(name: str, int8: bool):
+def _openvino(name: str, int8: bool, precision: str = "f32"):
     def factory(model: LoadedModel, cfg: RuntimeConfig) -> Runner:
         from prgflow.deploy.openvino_runtime import openvino_runner_fn
 
         path = int8_onnx(model, cfg)[0] if int8 else fp32_onnx(model, cfg)
-        fn, notes = openvino_runner_fn(path, cfg.threads)
-        return Runner(name, fn, path, notes + (", the QDQ int8 graph of ort-int8" if int8 else ", fp32, separable warp"))
+        fn, notes = openvino_runner_fn(path, cfg.threads, precision)
+        return Runner(name, fn, path, notes + (", the QDQ int8 graph of ort-int8" if int8 else ", the fp32 graph, separable warp"))
 
     return factory
 
 
 # OpenVINO (optional extra prgflow[openvino]) on the same ONNX graphs
 RUNTIMES.add("openvino-fp32", _openvino("openvino-fp32", int8=False))
+RUNTIMES.add("openvino-bf16", _openvino("openvino-bf16", int8=False, precision="bf16"))  # AMX where the CPU has it
 RUNTIMES.add("openvino-int8", _openvino("openvino-int8", int8=True))
 
 

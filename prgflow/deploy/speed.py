@@ -120,6 +120,8 @@ def cpu_ghz() -> float:
 def machine_name() -> str:
     fl = cpu_flags()
     isa = "avx512_vnni" if "avx512_vnni" in fl else "avx512f" if "avx512f" in fl else "avx2" if "avx2" in fl else "sse"
+    if "amx_bf16" in fl:
+        isa += " + amx_bf16/int8" if "amx_int8" in fl else " + amx_bf16"
     return f"{cpu_model()}, {os.cpu_count()} cores @ {cpu_ghz():.2f} GHz, best ISA {isa}, {platform.system()} {platform.machine()}"
 
 

@@ -11,6 +11,10 @@ and every ``H_k`` is returned as a vector, for per-block losses.  The variant
 ``inverse_compositional=False`` is the authors' public code: every block sees
 the raw stack ``[P1, P2]`` and only the outputs are composed.
 
+With ``resolution=64`` (the ``-half`` variant) the pair is first averaged
+over 2 x 2 pixel boxes, and the blocks and the warps work on the 64 px
+patches; warps live in normalised coordinates, so nothing else changes.
+
 Convention: the input is ``[B, 2C, 128, 128]`` float in [0, 1], P1's channels
 first.  Predictions are ``[s, tx, ty]`` (``[s, tx, ty, yaw]`` with a Y block) in
 the normalised coordinates of the 300 px crop (prgflow.data.pairs); to warp
@@ -21,6 +25,7 @@ the 128 px patch, the translation is divided by ``crop_ratio`` = 128/300
 from __future__ import annotations
 
 import torch
+import torch.nn.functional as F
 from torch import nn
 
 from prgflow.geometry.image_warp import warp_image
@@ -35,6 +40,7 @@ class PRGFlowNet(nn.Module):
         in_channels: int,
         inverse_compositional: bool = True,
         crop_ratio: float = 128 / 300,
+        resolution: int = 128,
     ) -> None:
         super().__init__()
         self.blocks = nn.ModuleList(blocks)
@@ -42,6 +48,9 @@ class PRGFlowNet(nn.Module):
         self.in_channels = in_channels
         self.inverse_compositional = inverse_compositional
         self.crop_ratio = crop_ratio
+        if resolution <= 0 or 128 % resolution:
+            raise ValueError(f"the working resolution must divide the 128 px patch, got {resolution}")
+        self.resolution = int(resolution)
         self.with_yaw = "Y" in kinds
         self.n_out = 4 if self.with_yaw else 3
 
@@ -72,6 +81,8 @@ class PRGFlowNet(nn.Module):
 
     def forward(self, x: torch.Tensor) -> list[torch.Tensor]:
         c = self.in_channels
+        if x.shape[-1] != self.resolution:
+            x = F.avg_pool2d(x, x.shape[-1] // self.resolution)
         p1, p2 = x[:, :c], x[:, c:]
         h = torch.eye(3, dtype=x.dtype, device=x.device).expand(x.shape[0], 3, 3)
         preds = []

@@ -99,7 +99,8 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict
     device = torch.device(f"cuda:{rank % torch.cuda.device_count()}" if torch.cuda.is_available() else "cpu")
     torch.manual_seed(cfg.seed)
     in_ch = 1 if cfg.grey else 3
-    model = create_model(cfg.arch, cfg.size, cfg.warps, in_ch, cfg.inverse_compositional).to(device)
+    model = create_model(cfg.arch, cfg.size, cfg.warps, in_ch, cfg.inverse_compositional,
+                         resolution=cfg.resolution).to(device)
     if cfg.init_from and not (resume and read_last(cfg.out_dir)):
         load_weights(model, cfg.init_from)
     opt = torch.optim.Adam(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)

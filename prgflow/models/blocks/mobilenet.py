@@ -12,10 +12,12 @@ def separable(c_in: int, c_out: int, stride: int) -> nn.Sequential:
 
 
 @BLOCKS.register("mobilenet")
-def mobilenet_block(c_in: int, n_out: int, width: int, hidden: int) -> nn.Module:
+def mobilenet_block(
+    c_in: int, n_out: int, width: int, hidden: int, stages: tuple[int, ...] = STAGE_MULTIPLIERS
+) -> nn.Module:
     layers: list[nn.Module] = [conv_bn_relu(c_in, width, 3, stride=2)]
     c = width
-    for mult in STAGE_MULTIPLIERS[1:]:
+    for mult in stages[1:]:
         layers += [separable(c, width * mult, 2), separable(width * mult, width * mult, 1)]
         c = width * mult
     return nn.Sequential(*layers, RegressionHead(c, FINAL_SPATIAL, hidden, n_out))

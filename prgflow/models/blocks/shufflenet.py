@@ -45,11 +45,13 @@ class ShuffleUnit(nn.Module):
 
 
 @BLOCKS.register("shufflenet")
-def shufflenet_block(c_in: int, n_out: int, width: int, hidden: int) -> nn.Module:
+def shufflenet_block(
+    c_in: int, n_out: int, width: int, hidden: int, stages: tuple[int, ...] = STAGE_MULTIPLIERS
+) -> nn.Module:
     width = max(GROUPS, width // GROUPS * GROUPS)
     layers: list[nn.Module] = [conv_bn_relu(c_in, width, 3, stride=2)]
     c = width
-    for mult in STAGE_MULTIPLIERS[1:]:
+    for mult in stages[1:]:
         layers += [ShuffleUnit(c, width * mult, 2), ShuffleUnit(width * mult, width * mult, 1)]
         c = width * mult
     return nn.Sequential(*layers, RegressionHead(c, FINAL_SPATIAL, hidden, n_out))

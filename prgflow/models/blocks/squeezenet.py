@@ -23,10 +23,12 @@ class Fire(nn.Module):
 
 
 @BLOCKS.register("squeezenet")
-def squeezenet_block(c_in: int, n_out: int, width: int, hidden: int) -> nn.Module:
+def squeezenet_block(
+    c_in: int, n_out: int, width: int, hidden: int, stages: tuple[int, ...] = STAGE_MULTIPLIERS
+) -> nn.Module:
     layers: list[nn.Module] = [conv_bn_relu(c_in, width, 3, stride=2)]
     c = width
-    for mult in STAGE_MULTIPLIERS[1:]:
+    for mult in stages[1:]:
         layers += [Fire(c, width * mult, stride=2), Fire(width * mult, width * mult, stride=1)]
         c = width * mult
     return nn.Sequential(*layers, RegressionHead(c, FINAL_SPATIAL, hidden, n_out))

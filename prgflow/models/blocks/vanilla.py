@@ -7,9 +7,11 @@ from prgflow.models.layers import RegressionHead, conv_bn_relu
 
 
 @BLOCKS.register("vanilla")
-def vanilla_block(c_in: int, n_out: int, width: int, hidden: int) -> nn.Module:
+def vanilla_block(
+    c_in: int, n_out: int, width: int, hidden: int, stages: tuple[int, ...] = STAGE_MULTIPLIERS
+) -> nn.Module:
     layers, c = [], c_in
-    for mult in STAGE_MULTIPLIERS:
+    for mult in stages:
         layers.append(conv_bn_relu(c, width * mult, 3, stride=2))  # stride replaces max-pooling
         c = width * mult
     return nn.Sequential(*layers, RegressionHead(c, FINAL_SPATIAL, hidden, n_out))

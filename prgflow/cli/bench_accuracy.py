@@ -1,0 +1,59 @@
+"""``prgflow bench accuracy MODEL --runtimes ort-fp32,openvino-bf16,...``: accuracy change per runtime."""
+
+from __future__ import annotations
+
+import argparse
+import shlex
+import sys
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("accuracy", help="median error of one model under several runtimes (fp32, bf16, int8) on the frozen sets")
+    p.add_argument("model", help="pretrained name or checkpoint (random weights give meaningless errors)")
+    p.add_argument("--runtimes", default="ort-fp32,ort-int8",
+                   help="comma-separated runtimes (see prgflow bench speed); the first is the reference")
+    p.add_argument("--pairs", type=int, default=1000, help="pairs per frozen set")
+    p.add_argument("--sets", default="", help="comma-separated frozen sets (default: all four)")
+    p.add_argument("--threads", type=int, default=0, help="runtime threads (0: all cores)")
+    p.add_argument("--workdir", default="", help="folder for the exported graphs (default: a fresh temporary one)")
+    p.add_argument("--markdown", metavar="PATH", default="")
+    p.add_argument("--json", metavar="PATH", default="")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    import os
+
+    from prgflow.data import SET_NAMES
+    from prgflow.deploy.loading import load_model
+    from prgflow.deploy.runtime_accuracy import runtime_accuracy, runtime_accuracy_markdown
+    from prgflow.deploy.runtimes import RUNTIMES, RuntimeConfig
+    from prgflow.deploy.speed import machine_name
+    from prgflow.errors import InputError
+    from prgflow.io_utils import write_json_atomic, write_text_atomic
+
+    names = [r.strip() for r in args.runtimes.split(",") if r.strip()]
+    unknown = [r for r in names if r not in RUNTIMES]
+    if unknown or not names:
+        raise InputError(f"unknown runtime(s) {unknown or names}; choose from {', '.join(RUNTIMES)}")
+    sets = tuple(s.strip() for s in args.sets.split(",") if s.strip()) or SET_NAMES
+    bad = [s for s in sets if s not in SET_NAMES]
+    if bad:
+        raise InputError(f"unknown frozen set(s) {bad}; choose from {', '.join(SET_NAMES)}")
+    if args.pairs < 1 or args.threads < 0:
+        raise InputError("--pairs must be >= 1 and --threads >= 0")
+    model = load_model(args.model)
+    if not model.pretrained:
+        print(f"note: {model.name} has random weights; its errors are meaningless (use a trained model)")
+    cfg = RuntimeConfig(threads=args.threads or os.cpu_count() or 1, workdir=args.workdir)
+    runners = {n: RUNTIMES.get(n)(model, cfg) for n in names}
+    rows = runtime_accuracy(runners, model.in_channels, args.pairs, sets)
+    machine = machine_name()
+    command = "prgflow " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv[1:2] == ["bench"] else "prgflow bench accuracy"
+    text = runtime_accuracy_markdown(rows, model.name, machine, command)
+    print(text)
+    if args.markdown:
+        write_text_atomic(args.markdown, text)
+    if args.json:
+        write_json_atomic(args.json, {"model": model.name, "machine": machine, "command": command, "rows": rows})
+    return 0

@@ -1,0 +1,56 @@
+"""What a runtime's arithmetic costs in accuracy: one model, several runtimes, the frozen sets.
+
+Each runtime (``prgflow.deploy.runtimes.RUNTIMES``: fp32, bf16, int8 ...) runs
+the same pairs of every frozen held-out set; the table gives each one's median
+errors (paper px) and its change against the first runtime, the reference
+(normally ``ort-fp32``).  The issue's limit for reduced precision is 0.3 px.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Callable
+
+import numpy as np
+
+PRECISION_LIMIT_PX = 0.3  # the deployment target: at most this much median error against fp32
+
+
+def runtime_accuracy(runners: Mapping[str, Callable[[np.ndarray], np.ndarray]], in_channels: int, n: int = 1000,
+                     sets: tuple[str, ...] | None = None) -> list[dict]:
+    """Rows ``{set, runtime, n, e_scale, e_trans, delta_e_scale, delta_e_trans, within_limit}``.
+
+    ``runners``: name -> ``fn(x [B, 2C, 128, 128]) -> [B, 3]``, the first is the reference.
+    """
+    from prgflow.data import SET_NAMES, frozen_set
+    from prgflow.deploy.runtimes import network_input
+    from prgflow.metrics import summarize
+
+    if not runners:
+        raise ValueError("need at least one runtime")
+    rows = []
+    for name in sets or SET_NAMES:
+        fs = frozen_set(name, n=n)
+        x = network_input(*fs.inputs(grey=in_channels == 1))
+        ref = None
+        for rt, fn in runners.items():
+            s = summarize(fn(x), fs.labels)
+            if ref is None:
+                ref = s
+            d_s, d_t = s.e_scale - ref.e_scale, s.e_trans - ref.e_trans
+            rows.append(dict(set=name, runtime=rt, n=n, e_scale=s.e_scale, e_trans=s.e_trans, delta_e_scale=d_s,
+                             delta_e_trans=d_t, within_limit=bool(max(d_s, d_t) <= PRECISION_LIMIT_PX)))
+    return rows
+
+
+def runtime_accuracy_markdown(rows: list[dict], model: str, machine: str, command: str) -> str:
+    ref = rows[0]["runtime"] if rows else "-"
+    lines = [f"### Accuracy by runtime: {model}", "",
+             f"Frozen held-out sets, {rows[0]['n'] if rows else 0} pairs each; median errors in paper px; "
+             f"changes against `{ref}`; limit +{PRECISION_LIMIT_PX} px. Machine: {machine}.", "",
+             f"Command: `{command}`", "",
+             "| set | runtime | E_scale | E_trans | dE_scale | dE_trans | within limit |", "|---|---|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r['set']} | {r['runtime']} | {r['e_scale']:.2f} | {r['e_trans']:.2f} | {r['delta_e_scale']:+.2f} | "
+                     f"{r['delta_e_trans']:+.2f} | {'yes' if r['within_limit'] else 'no'} |")
+    return "\n".join(lines) + "\n"
