@@ -19,8 +19,8 @@ lr: 0.0005
 lr_schedule: cosine
 warmup_steps: 300
 steps_per_epoch: 500
-max_steps: 40000
-max_minutes: 75
+max_steps: 36000
+max_minutes: 65
 early_stopping_patience: 100000
 checkpoint_every: 200
 log_every: 20

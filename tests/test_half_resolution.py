@@ -11,7 +11,7 @@ from prgflow.deploy.loading import LoadedModel, load_model
 from prgflow.deploy.onnx_export import ExportConfig, export_onnx
 from prgflow.deploy.runtime_accuracy import runtime_accuracy
 from prgflow.deploy.runtimes import RUNTIMES, RuntimeConfig, network_input
-from prgflow.errors import ConfigError
+from prgflow.errors import ConfigError, PRGFlowError
 from prgflow.estimator import Estimator
 from prgflow.models import ARCHS, create_model, spec_from_name
 from prgflow.models.blocks.registry import STAGE_MULTIPLIERS, stage_multipliers
@@ -47,8 +47,27 @@ def test_half_models_fill_the_small_budget_at_a_fraction_of_the_flops(arch):
     assert half.spec.name == f"{arch}4-t2s2-small-half" and spec_from_name(half.spec.name).resolution == 64
     preds = half(torch.rand(2, 2, 128, 128))  # the input stays a 128 px pair
     assert len(preds) == 4 and preds[-1].shape == (2, 3)
+    assert half.spec.widths.width % 4 == 0  # channel counts aligned to the vector registers
     with pytest.raises(ConfigError):
         create_model(arch, "small", resolution=96)
+
+
+def test_width_solver_keeps_to_multiples_and_fills_the_budget():
+    from prgflow.models.budget import solve_widths
+
+    class Fake(torch.nn.Module):  # parameters = 1000 width + 10 hidden
+        def __init__(self, w, h):
+            super().__init__()
+            self.p = torch.nn.Parameter(torch.zeros(1000 * w + 10 * h))
+
+    limit = budget_params("small")  # 207,500
+    plain = solve_widths(Fake, "small")
+    assert plain.width == (limit - 10 * 32) // 1000  # widest at the default FC width (32)
+    aligned = solve_widths(Fake, "small", multiple=8, fit_hidden=16)
+    assert aligned.width % 8 == 0 and aligned.width == (limit - 160) // 1000 // 8 * 8
+    assert limit - 10 <= 1000 * aligned.width + 10 * aligned.hidden <= limit  # the FC fills what is left
+    with pytest.raises(ConfigError):
+        solve_widths(Fake, "small", min_width=4000, multiple=8)
 
 
 def test_box_average_matrix_is_avg_pool():
@@ -92,6 +111,8 @@ def test_half_names_load_as_random_speed_models():
         assert not m.pretrained and m.module.resolution == 64 and m.name.endswith("-half")
     with pytest.raises(ConfigError, match="half"):
         load_model("vanilla:small:Tx2,Sx2:quarter")
+    with pytest.raises(PRGFlowError):  # a mistyped shipped name is an error, not a random network
+        load_model("resnet4-t2s2-large-dax")
 
 
 def test_a_trained_half_model_reloads_at_half_resolution(tmp_path):

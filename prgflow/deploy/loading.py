@@ -87,10 +87,9 @@ def _is_architecture(name: str) -> bool:
     if name in list_models():
         return True
     try:
-        spec_from_name(name)
+        return spec_from_name(name).name == name  # exact round trip: a typo'd suffix is not an architecture
     except ConfigError:
         return False
-    return True
 
 
 def _is_shipped(name: str) -> bool:

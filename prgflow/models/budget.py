@@ -76,23 +76,27 @@ class Widths:
     hidden: int
 
 
-def solve_widths(build, size: str, min_width: int = 2, max_width: int = 256) -> Widths:
-    """Largest ``width`` with ``build(width, hidden_default)`` under budget, then fill with ``hidden``.
+def solve_widths(build, size: str, min_width: int = 2, max_width: int = 256, multiple: int = 1,
+                 fit_hidden: int | None = None) -> Widths:
+    """Largest ``width`` with ``build(width, fit_hidden)`` under budget, then fill with ``hidden``.
 
     ``build(width, hidden) -> nn.Module``; parameter count must grow with both.
+    ``multiple``: only widths that are multiples of it (channel counts that fill
+    the CPU's vector registers); ``fit_hidden`` (default: the size's default
+    hidden width) is the FC width the candidate widths must fit with.
     """
     limit = budget_params(size)
-    h0 = DEFAULT_HIDDEN[size]
-    lo, hi = min_width, max_width
-    if count_params(build(lo, h0)) > limit:
-        raise ConfigError(f"even width {lo} exceeds the {size} budget of {limit} parameters")
+    h0 = DEFAULT_HIDDEN[size] if fit_hidden is None else fit_hidden
+    lo, hi = -(-min_width // multiple), max_width // multiple  # in units of ``multiple``
+    if lo > hi or count_params(build(lo * multiple, h0)) > limit:
+        raise ConfigError(f"even width {lo * multiple} exceeds the {size} budget of {limit} parameters")
     while lo < hi:  # binary search the largest width that fits
         mid = (lo + hi + 1) // 2
-        if count_params(build(mid, h0)) <= limit:
+        if count_params(build(mid * multiple, h0)) <= limit:
             lo = mid
         else:
             hi = mid - 1
-    width = lo
+    width = lo * multiple
     p0, p1 = count_params(build(width, h0)), count_params(build(width, h0 + 1))
     per_hidden = p1 - p0
     hidden = h0 + max(0, (limit - p0) // per_hidden) if per_hidden > 0 else h0

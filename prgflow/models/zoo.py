@@ -80,10 +80,28 @@ def build_model(
     return PRGFlowNet(blocks, kinds, in_channels, inverse_compositional=inverse_compositional, resolution=resolution)
 
 
+# The -half variants (ours) take the widest channel count that is a multiple of 8 (then of 4) and still fits
+# with an FC layer of at least HALF_FIT_HIDDEN units: aligned channels ran about 1.15-1.2x faster on one
+# AVX-512 core (VanillaNet4 small-half, width 8 against 7; docs/deployment.md). The paper's networks keep the
+# plain rule (widest width at the default FC width), so their widths stay those of the paper's budget.
+HALF_WIDTH_MULTIPLES = (8, 4)
+HALF_FIT_HIDDEN = 16
+
+
 @lru_cache(maxsize=256)
 def model_widths(arch: str, size: str, warps: str, in_channels: int, resolution: int = PATCH_PX) -> Widths:
     kinds = parse_warps(warps)
-    return solve_widths(lambda w, h: build_model(arch, kinds, in_channels, Widths(w, h), resolution=resolution), size)
+
+    def build(w: int, h: int) -> nn.Module:
+        return build_model(arch, kinds, in_channels, Widths(w, h), resolution=resolution)
+
+    if resolution != PATCH_PX:
+        for multiple in HALF_WIDTH_MULTIPLES:
+            try:
+                return solve_widths(build, size, multiple=multiple, fit_hidden=HALF_FIT_HIDDEN)
+            except ConfigError:
+                continue
+    return solve_widths(build, size)
 
 
 def create_model(
