@@ -81,8 +81,8 @@ def build_model(
 
 
 # The -half variants (ours) take the widest channel count that is a multiple of 8 (then of 4) and still fits
-# with an FC layer of at least HALF_FIT_HIDDEN units: aligned channels ran about 1.15-1.2x faster on one
-# AVX-512 core (VanillaNet4 small-half, width 8 against 7; docs/deployment.md). The paper's networks keep the
+# with an FC layer of at least HALF_FIT_HIDDEN units: channel counts that fill whole AVX-512 registers ran
+# faster than the plain rule's width 7 in a probe on one core (VanillaNet4 small-half). The paper's networks keep the
 # plain rule (widest width at the default FC width), so their widths stay those of the paper's budget.
 HALF_WIDTH_MULTIPLES = (8, 4)
 HALF_FIT_HIDDEN = 16
