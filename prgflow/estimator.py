@@ -137,7 +137,8 @@ class Estimator:
             cfg = _read_json(os.path.join(d, "config.json"))
             ev = _read_json(os.path.join(d, "eval.json")) if os.path.isfile(os.path.join(d, "eval.json")) else []
             out.append({"name": name, "arch": cfg["arch"], "size": cfg["size"], "warps": cfg["warps"],
-                        "grey": cfg.get("grey", True), "gamma": cfg.get("gamma"), "eval": ev})
+                        "resolution": int(cfg.get("resolution", 128)), "grey": cfg.get("grey", True),
+                        "gamma": cfg.get("gamma"), "eval": ev})
         return out
 
     @property

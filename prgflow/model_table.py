@@ -62,6 +62,15 @@ PAPER_TARGETS = {
 }
 
 
+TEST_SOURCE = "embedded:test"
+
+
+def eval_by_set(evals: list[dict]) -> dict[str, dict]:
+    """A shipped model's eval rows by set: ``gamma1-clean`` ... for the held-out photographs,
+    ``proc-gamma1-clean`` ... for the generalisation rows on procedural images."""
+    return {(e["set"] if e.get("source", TEST_SOURCE) == TEST_SOURCE else "proc-" + e["set"]): e for e in evals}
+
+
 def pretrained_markdown() -> str:
     """The README's table of shipped models, from the eval.json files beside the weights."""
     rows = pretrained_rows()
@@ -77,10 +86,7 @@ def pretrained_markdown() -> str:
         "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
-        ev = {}
-        for e in r["eval"]:
-            key = e["set"] if e.get("source", "embedded:test") == "embedded:test" else "proc-" + e["set"]
-            ev[key] = e
+        ev = eval_by_set(r["eval"])
 
         def cell(key: str) -> str:
             e = ev.get(key)

@@ -163,3 +163,14 @@ def test_bench_accuracy_cli(tmp_path, capsys):
     assert out.exists()
     assert main(["bench", "accuracy", "resnet4-t2s2-small", "--runtimes", "tensorrt"]) != 0
     assert "unknown runtime" in capsys.readouterr().err
+
+
+def test_models_pretrained_shows_the_held_out_photographs_not_the_procedural_rows(capsys):
+    assert main(["models", "--pretrained"]) == 0
+    lines = {ln.split()[0]: ln for ln in capsys.readouterr().out.splitlines() if ln.strip()}
+    for m in Estimator.list_pretrained():
+        test = [e for e in m["eval"] if e["set"] == "gamma1-clean" and e.get("source", "embedded:test") == "embedded:test"]
+        assert test, m["name"]
+        assert f"gamma1 {test[0]['e_scale']:5.2f}/{test[0]['e_trans']:5.2f}" in lines[m["name"]], m["name"]
+    half = [m for m in Estimator.list_pretrained() if m["name"] == "vanilla4-t2s2-small-half"]
+    assert half and half[0]["resolution"] == 64

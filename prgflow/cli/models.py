@@ -18,7 +18,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from prgflow.model_table import model_rows, pretrained_rows
+    from prgflow.model_table import eval_by_set, model_rows, pretrained_rows
 
     if args.pretrained and args.markdown:
         from prgflow.model_table import pretrained_markdown
@@ -30,12 +30,13 @@ def run(args: argparse.Namespace) -> int:
         if not rows:
             print("no pretrained weights are installed")
         for r in rows:
-            ev = {e["set"]: e for e in r["eval"]}
+            ev = eval_by_set(r["eval"])  # the held-out photographs' rows, not the procedural ones
             g1 = ev.get("gamma1-clean", {})
             g2 = ev.get("gamma2-clean", {})
             print(f"{r['name']:32s} {r['arch']:12s} {r['size']:6s} {r['warps']:9s} trained {str(r['gamma']):8s} "
                   f"gamma1 {g1.get('e_scale', float('nan')):5.2f}/{g1.get('e_trans', float('nan')):5.2f}  "
-                  f"gamma2 {g2.get('e_scale', float('nan')):5.2f}/{g2.get('e_trans', float('nan')):5.2f} px (E_scale/E_trans, median)")
+                  f"gamma2 {g2.get('e_scale', float('nan')):5.2f}/{g2.get('e_trans', float('nan')):5.2f} px "
+                  "(E_scale/E_trans, median, held-out photographs)")
     else:
         rows = model_rows(args.pattern)
         print("FLOPs: one multiply-add = 2 FLOPs, batch 1, convolutions + linear layers. MB = float32 weights, 10^6 bytes.")
