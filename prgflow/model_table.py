@@ -103,7 +103,10 @@ def pretrained_markdown() -> str:
         import os
 
         with open(os.path.join(PRETRAINED_DIR, r["name"], "config.json"), encoding="utf-8") as f:
-            steps = json.load(f).get("trained_steps", "?")
+            cfg = json.load(f)
+        steps = cfg.get("trained_steps", "?")
+        if cfg.get("warm_start_steps"):
+            steps = f"{cfg['warm_start_steps']} + {steps}"
         out.append(
             f"| `{r['name']}` | {r['arch']} | {r['size']} | {r['gamma']} | {cell('gamma1-clean')} | {cell('gamma1-da')} | "
             f"{cell('gamma2-clean')} | {cell('gamma2-da')} | {fail('gamma1-clean')} / {fail('gamma1-da')} | "

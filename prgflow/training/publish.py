@@ -59,6 +59,19 @@ def plot_training_curve(csv_path: str, png_path: str, title: str) -> None:
     plt.close(fig)
 
 
+def warm_start_steps(init_from: str) -> int:
+    """Steps behind a warm start: those of the run whose weights ``init_from`` names (0 for none or unknown)."""
+    if not init_from:
+        return 0
+    cfg_path = os.path.join(os.path.dirname(os.path.abspath(init_from)), "config.json")
+    try:
+        with open(cfg_path, encoding="utf-8") as f:
+            prev = json.load(f)
+    except (OSError, json.JSONDecodeError):
+        return 0
+    return int(prev.get("trained_steps", 0)) + int(prev.get("warm_start_steps", 0))
+
+
 def publish(run_dir: str, name: str, package_root: str, docs_root: str, n: int = 1000) -> list[dict]:
     from prgflow.estimator import Estimator
 
@@ -76,6 +89,7 @@ def publish(run_dir: str, name: str, package_root: str, docs_root: str, n: int =
         last = json.load(f)
     cfg["trained_steps"] = last["step"]
     cfg["best_step"] = last.get("best_step")
+    cfg["warm_start_steps"] = warm_start_steps(cfg.get("init_from", ""))
     pkg = os.path.join(package_root, name)
     doc = os.path.join(docs_root, name)
     for d in (pkg, doc):
