@@ -35,7 +35,11 @@ class ExportConfig:
     dynamic_batch: bool = True  # False: static batch of ``batch`` (what TFLite / Edge TPU want)
     batch: int = 1
     exporter: str = "torchscript"  # "torchscript" (fast, stable) or "dynamo" (torch.export based)
-    parity_atol: float = 1e-4  # max |ONNX - PyTorch| on the label, crop-normalised units
+    # max |ONNX - PyTorch| on the label, crop-normalised units: 1e-3 = 0.09 paper px of zoom, 0.064 px of shift.
+    # Float32 rounding differs between the runtimes (folded BN, other convolution algorithms), and in a trained
+    # stack each block's rounding moves the next block's warp, so random-noise inputs reach 1e-4 (seen: 1.6e-4
+    # for resnet4-t2s2-large after 12,000 steps); a wrong export is off by orders of magnitude more.
+    parity_atol: float = 1e-3
     warp: str = "separable"  # "separable" (prgflow.deploy.graph, T/S/PS stacks) or "gridsample" (the network's own)
 
 

@@ -20,7 +20,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from prgflow.deploy.onnx_export import deploy_module, example_input
+from prgflow.deploy.onnx_export import ExportConfig, deploy_module, example_input
 from prgflow.errors import DeployError
 
 log = logging.getLogger(__name__)
@@ -54,8 +54,8 @@ def convert_tflite(net: nn.Module, path: str, in_channels: int, batch: int = 1, 
         ref = module(x).numpy()
     got = tflite_runner("check", path, threads=1)(x.numpy())
     err = float(np.abs(got - ref).max())
-    if err > 1e-4:
-        raise DeployError(f"TFLite and PyTorch differ by {err:.2e}; the conversion is wrong")
+    if err > ExportConfig.parity_atol:  # the ONNX export's tolerance and its reason (prgflow.deploy.onnx_export)
+        raise DeployError(f"TFLite and PyTorch differ by {err:.2e} (> {ExportConfig.parity_atol:.0e}); the conversion is wrong")
     log.info("converted %s (parity %.2e)", path, err)
     return path
 
