@@ -174,3 +174,18 @@ def test_models_pretrained_shows_the_held_out_photographs_not_the_procedural_row
         assert f"gamma1 {test[0]['e_scale']:5.2f}/{test[0]['e_trans']:5.2f}" in lines[m["name"]], m["name"]
     half = [m for m in Estimator.list_pretrained() if m["name"] == "vanilla4-t2s2-small-half"]
     assert half and half[0]["resolution"] == 64
+
+
+def test_warm_start_steps_add_up_along_the_chain(tmp_path):
+    import json
+
+    from prgflow.training.publish import warm_start_steps
+
+    first, second = tmp_path / "a", tmp_path / "b"
+    first.mkdir()
+    second.mkdir()
+    (first / "config.json").write_text(json.dumps({"trained_steps": 100}))
+    (second / "config.json").write_text(json.dumps({"trained_steps": 40, "warm_start_steps": 100}))
+    assert warm_start_steps(str(first / "model.safetensors")) == 100
+    assert warm_start_steps(str(second / "model.safetensors")) == 140
+    assert warm_start_steps("") == 0 and warm_start_steps(str(tmp_path / "none" / "m.safetensors")) == 0
