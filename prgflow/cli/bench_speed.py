@@ -56,12 +56,10 @@ def run(args: argparse.Namespace) -> int:
     if args.models:  # warp configurations contain commas, so MODEL specs are separated by ';'
         models = tuple(m.strip() for m in args.models.split(";") if m.strip())
     else:
-        from prgflow.errors import InputError
+        from prgflow.models.zoo import PATCH_PX, check_resolution
 
-        res = _ints(args.resolutions)
-        if not res or any(r not in (128, 64) for r in res):
-            raise InputError(f"--resolutions takes 128 and/or 64, not {args.resolutions!r}")
-        suffix = {128: "", 64: ":half"}
+        res = [check_resolution(r) for r in _ints(args.resolutions)] or [PATCH_PX]
+        suffix = {r: "" if r == PATCH_PX else ":half" for r in res}  # ARCH:SIZE:WARPS[:half] (prgflow.deploy.loading)
         models = tuple(f"{a}:{s}:Tx2,Sx2{suffix[r]}" for r in res for s in _names(args.sizes) for a in _names(args.archs))
     machine = args.machine or machine_name()
     cfg = SpeedConfig(models=models, runtimes=_names(args.runtimes), threads=_ints(args.threads), batches=_ints(args.batches),

@@ -82,10 +82,8 @@ def load_model(spec: str, seed: int = 0) -> LoadedModel:
 
 
 def _is_architecture(name: str) -> bool:
-    from prgflow.models import list_models, spec_from_name
+    from prgflow.models import spec_from_name
 
-    if name in list_models():
-        return True
     try:
         return spec_from_name(name).name == name  # exact round trip: a typo'd suffix is not an architecture
     except ConfigError:

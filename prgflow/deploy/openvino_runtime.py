@@ -14,7 +14,7 @@ that have them, so the numbers are the fp32 model's), or ``bf16`` for the
 ``openvino-bf16`` runtime: the fp32 graph run with bfloat16 weights and
 activations, on AMX tiles where the CPU has them (Intel Sapphire Rapids and
 later; see ``prgflow bench speed``'s machine line).  Its accuracy change is
-measured like int8's (``prgflow export --accuracy-runtime openvino-bf16``).
+measured like int8's (``prgflow bench accuracy MODEL --runtimes ort-fp32,openvino-bf16``).
 """
 
 from __future__ import annotations

@@ -119,15 +119,12 @@ def quantize_model(fp32_path: str, in_channels: int, cfg: QuantConfig, out_path:
 
 def accuracy_change(fp32, int8, in_channels: int, n: int = 1000, sets: tuple[str, ...] | None = None) -> list[dict]:
     """Median errors (paper px) of two runners on the frozen sets, and the int8 - fp32 change."""
-    from prgflow.data import SET_NAMES, frozen_set
-    from prgflow.deploy.runtimes import network_input
-    from prgflow.metrics import summarize
+    from prgflow.deploy.runtime_accuracy import runtime_accuracy
 
-    rows = []
-    for name in sets or SET_NAMES:
-        fs = frozen_set(name, n=n)
-        x = network_input(*fs.inputs(grey=in_channels == 1))
-        a, b = summarize(fp32(x), fs.labels), summarize(int8(x), fs.labels)
-        rows.append(dict(set=name, n=n, fp32_e_scale=a.e_scale, fp32_e_trans=a.e_trans, int8_e_scale=b.e_scale,
-                         int8_e_trans=b.e_trans, delta_e_scale=b.e_scale - a.e_scale, delta_e_trans=b.e_trans - a.e_trans))
-    return rows
+    rows = runtime_accuracy({"fp32": fp32, "int8": int8}, in_channels, n, sets)
+    out = []
+    for ref, q in zip(rows[0::2], rows[1::2]):  # per set: the fp32 row, then the int8 row
+        out.append(dict(set=ref["set"], n=n, fp32_e_scale=ref["e_scale"], fp32_e_trans=ref["e_trans"],
+                        int8_e_scale=q["e_scale"], int8_e_trans=q["e_trans"],
+                        delta_e_scale=q["delta_e_scale"], delta_e_trans=q["delta_e_trans"]))
+    return out

@@ -6,7 +6,7 @@ A ``-half`` suffix (``vanilla4-t2s2-small-half``) is our SWAP variant, not the
 paper's: the network averages each 128 px patch down to 64 px (2 x 2 boxes)
 first, and every block and every warp between blocks works at 64 px, with one
 stride-2 stage fewer.  The input and the outputs are unchanged (128 px patches,
-crop-normalised ``[s, tx, ty]``); it costs about a quarter of the compute.
+crop-normalised ``[s, tx, ty]``); it costs a third to a half of the FLOPs.
 ``ressqueezenet`` uses a ResNet block for scale and a SqueezeNet block for
 translation (paper Table "DiffLossFunc"); a PS block then has both, side by side.
 """
@@ -161,7 +161,7 @@ REGISTERED: tuple[ModelSpec, ...] = (
     *(ModelSpec(a, "large", "Tx2,Sx2") for a in ARCHS[1:5]),
     *(ModelSpec(a, "small", "Tx2,Sx2") for a in ARCHS[:5]),
     ModelSpec("ressqueezenet", "large", "PSx1"),
-    # our half-resolution SWAP variants (not in the paper): the small budget at a quarter of the compute
+    # our half-resolution SWAP variants (not in the paper): the small budget at a third to a half of the FLOPs
     *(ModelSpec(a, "small", "Tx2,Sx2", resolution=64) for a in ARCHS[:5]),
     ModelSpec("vanilla", "small", "PSx1", resolution=64),
 )

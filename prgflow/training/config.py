@@ -79,9 +79,9 @@ def config_from_dict(d: dict) -> TrainConfig:
     cfg.gamma_values  # validate early
     if cfg.lr_schedule not in ("constant", "cosine", "onecycle"):
         raise ConfigError(f"lr_schedule must be constant, cosine or onecycle, not {cfg.lr_schedule!r}")
-    if cfg.resolution not in (128, 64):
-        raise ConfigError(f"resolution must be 128 (the paper's patches) or 64 (the half-resolution variant), "
-                          f"not {cfg.resolution!r}")
+    from prgflow.models.zoo import check_resolution
+
+    check_resolution(cfg.resolution)
     if cfg.batch_size < 1 or cfg.steps_per_epoch < 1:
         raise ConfigError("batch_size and steps_per_epoch must be positive")
     return cfg
