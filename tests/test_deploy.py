@@ -64,6 +64,30 @@ def test_deploy_graph_reproduces_the_network(warps, ic):
     assert torch.allclose(got, ref, atol=1e-5)
 
 
+def test_int8_calibrates_on_the_warp_range_the_model_was_trained_on():
+    from prgflow.deploy.loading import load_model
+
+    assert load_model("vanilla4-t2s2-small-half-gamma2").gamma == "gamma2"
+    assert load_model("vanilla4-t2s2-small-half").gamma == "gamma1"
+    assert load_model("vanilla:small:Tx2,Sx2").gamma == "gamma1"  # random weights: the default range
+    g1, g2 = (calibration_batches(1, QuantConfig(gamma=g, n_pairs=8, batch=8))[0] for g in ("gamma1", "gamma2"))
+    assert g1.shape == g2.shape == (8, 2, 128, 128) and not np.allclose(g1, g2)
+    assert "gamma2 pairs" in QuantConfig(gamma="gamma2").describe()
+    with pytest.raises(InputError, match="gamma"):
+        calibration_batches(1, QuantConfig(gamma="gamma3", n_pairs=1))
+
+
+@pytest.mark.parametrize("resolution", [128, 64])
+def test_dynamic_batch_graph_has_no_shape_arithmetic(tmp_path, resolution):
+    # ONNX Runtime runs shape nodes one by one at every call of a dynamic-batch graph: the
+    # deployment graph has none, and still reproduces the network at any batch
+    torch.manual_seed(0)
+    net = create_model("vanilla", "small", "Sx1,Tx1", widths=Widths(4, 8), resolution=resolution).eval()
+    rep = export_onnx(net, str(tmp_path / "d.onnx"), 1, ExportConfig(dynamic_batch=True))
+    assert not {"Shape", "ConstantOfShape", "ReduceProd", "Cast"} & set(rep.op_types), rep.op_types
+    assert rep.parity_max_abs < 1e-4
+
+
 def test_export_dynamic_and_static_with_parity(tmp_path):
     net = tiny()
     rep = export_onnx(net, str(tmp_path / "d.onnx"), 1, ExportConfig(dynamic_batch=True))

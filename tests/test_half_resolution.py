@@ -6,7 +6,7 @@ import torch
 import torch.nn.functional as F
 
 from prgflow.cli.main import main
-from prgflow.deploy.graph import DeployNet, box_average_matrix
+from prgflow.deploy.graph import DeployNet
 from prgflow.deploy.loading import LoadedModel, load_model
 from prgflow.deploy.onnx_export import ExportConfig, export_onnx
 from prgflow.deploy.runtime_accuracy import runtime_accuracy
@@ -70,13 +70,6 @@ def test_width_solver_keeps_to_multiples_and_fills_the_budget():
         solve_widths(Fake, "small", min_width=4000, multiple=8)
 
 
-def test_box_average_matrix_is_avg_pool():
-    x = torch.rand(3, 2, 128, 128)
-    b = box_average_matrix(128, 64)
-    assert torch.allclose(b @ x @ b.t(), F.avg_pool2d(x, 2), atol=1e-6)
-    assert torch.allclose(box_average_matrix(128, 128), torch.eye(128))
-
-
 def test_half_deploy_graph_and_onnx_export_reproduce_the_network(tmp_path):
     net = tiny_half()
     x = torch.rand(3, 2, 128, 128)
@@ -85,7 +78,7 @@ def test_half_deploy_graph_and_onnx_export_reproduce_the_network(tmp_path):
         assert ref.abs().max() > 0.01
         assert torch.allclose(DeployNet(net)(x), ref, atol=1e-5)
     rep = export_onnx(net, str(tmp_path / "h.onnx"), 1, ExportConfig(dynamic_batch=True))
-    assert rep.parity_max_abs < 1e-4 and "GridSample" not in rep.op_types and "AveragePool" not in rep.op_types
+    assert rep.parity_max_abs < 1e-4 and "GridSample" not in rep.op_types and rep.op_types["AveragePool"] == 1
 
 
 def test_half_resolution_sees_what_full_resolution_sees_at_half_scale():

@@ -19,6 +19,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--quant-format", choices=("qdq", "qoperator"), default="qdq")
     p.add_argument("--calibration", default="embedded:train+procedural", help="image source of the calibration pairs")
     p.add_argument("--calibration-pairs", type=int, default=256)
+    p.add_argument("--calibration-gamma", choices=("gamma1", "gamma2"), default="",
+                   help="warp range of the calibration pairs (default: the one the model was trained on)")
+    p.add_argument("--calibration-method", choices=("minmax", "entropy", "percentile"), default="minmax",
+                   help="how ONNX Runtime sets each activation's int8 range")
     p.add_argument("--accuracy-pairs", type=int, default=1000, help="pairs per frozen set for the int8 accuracy change (0: skip)")
     p.add_argument("--accuracy-runtime", choices=("onnxruntime", "openvino"), default="onnxruntime",
                    help="runtime that runs both graphs for the accuracy change (openvino: the optional extra)")
@@ -58,10 +62,9 @@ def run(args: argparse.Namespace) -> int:
     print(f"wrote {fp32} (float32, static batch {args.static_batch or 1})")
     final = fp32
     if args.format == "tflite-int8":
-        from prgflow.deploy.quantize import QuantConfig, calibration_batches
+        from prgflow.deploy.quantize import calibration_batches
 
-        qc = QuantConfig(source=args.calibration, n_pairs=args.calibration_pairs)
-        final = quantize_tflite_int8(fp32, out, calibration_batches(model.in_channels, qc))
+        final = quantize_tflite_int8(fp32, out, calibration_batches(model.in_channels, _quant_config(args, model)))
         print(f"wrote {final} (int8 weights and activations)")
     if args.edgetpu:
         _print_edgetpu(report_from_tflite(model.name, tflite_ops(final)))
@@ -69,10 +72,10 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _int8_onnx(args: argparse.Namespace, model, fp32: str, out: str) -> str:
-    from prgflow.deploy.quantize import QuantConfig, accuracy_change, quantize_model
+    from prgflow.deploy.quantize import accuracy_change, quantize_model
     from prgflow.deploy.runtimes import RuntimeConfig, ort_runner
 
-    qc = QuantConfig(quant_format=args.quant_format, source=args.calibration, n_pairs=args.calibration_pairs)
+    qc = _quant_config(args, model)
     quantize_model(fp32, model.in_channels, qc, out)
     print(f"wrote {out}: {qc.describe()}")
     if args.accuracy_pairs > 0:
@@ -91,6 +94,13 @@ def _int8_onnx(args: argparse.Namespace, model, fp32: str, out: str) -> str:
             print(f"{r['set']:14} {r['fp32_e_scale']:8.2f} {r['int8_e_scale']:8.2f} {r['delta_e_scale']:+6.2f} "
                   f"{r['fp32_e_trans']:8.2f} {r['int8_e_trans']:8.2f} {r['delta_e_trans']:+6.2f}")
     return out
+
+
+def _quant_config(args: argparse.Namespace, model):
+    from prgflow.deploy.quantize import QuantConfig
+
+    return QuantConfig(quant_format=args.quant_format, source=args.calibration, gamma=args.calibration_gamma or model.gamma,
+                       n_pairs=args.calibration_pairs, calibrate_method=args.calibration_method)
 
 
 def _print_edgetpu(rep) -> None:

@@ -20,9 +20,10 @@ first; output ``[s, tx, ty]`` per block in the normalised coordinates of the
 ``align_corners=False`` ([-1, 1] at the outer pixel edges); on the 128 px patch
 the translation is ``t / r`` with ``r = 128 / 300`` (prgflow.models.stack).
 The half-resolution variant (``resolution=64``) starts with the 2 x 2 box
-average as two constant matrix products, ``B @ P @ B^T`` (``B``: [64, 128],
-0.5 at ``(i, 2i)`` and ``(i, 2i + 1)``), equal to ``avg_pool2d(P, 2)``, and
-warps its 64 px patches with 64 x 64 matrices.
+average (``AveragePool``, as the network) and warps its 64 px patches with
+64 x 64 matrices.  The graph carries no shape arithmetic (batch ``-1``,
+constant pixel counts, the identity's parameters as absent nodes), which ONNX
+Runtime would otherwise run node by node at every call of a dynamic-batch graph.
 A stack with a yaw block (similarity) keeps the network's own ``grid_sample`` warp.
 """
 
@@ -31,6 +32,7 @@ from __future__ import annotations
 import torch
 from torch import nn
 
+from prgflow.data.pairs import PATCH_SIZE
 from prgflow.errors import DeployError
 
 SEPARABLE_KINDS = ("T", "S", "PS")
@@ -46,15 +48,6 @@ def hat_weights(src_px: torch.Tensor, pixels: torch.Tensor) -> torch.Tensor:
     return torch.relu(1.0 - torch.abs(src_px.unsqueeze(-1) - pixels))
 
 
-def box_average_matrix(size_in: int, size_out: int) -> torch.Tensor:
-    """``[size_out, size_in]``: row ``i`` averages input pixels ``[i f, (i + 1) f)``, ``f = size_in / size_out``."""
-    f = size_in // size_out
-    if f * size_out != size_in:
-        raise DeployError(f"{size_out} px does not divide {size_in} px")
-    rows = torch.arange(size_in) // f
-    return (rows.unsqueeze(0) == torch.arange(size_out).unsqueeze(1)).to(torch.float32) / f
-
-
 def separable_warp(img: torch.Tensor, a: torch.Tensor, tx: torch.Tensor, ty: torch.Tensor) -> torch.Tensor:
     """``I2(x) = I1(H^-1 x)`` for ``H = [[a, 0, tx], [0, a, ty]]`` in the *patch's* normalised coordinates.
 
@@ -67,12 +60,13 @@ def separable_warp(img: torch.Tensor, a: torch.Tensor, tx: torch.Tensor, ty: tor
 
 
 def _separable(img, a, tx, ty, u, v, jx, jy) -> torch.Tensor:
+    """As :func:`separable_warp`; ``a``, ``tx``, ``ty`` may be None (1, 0, 0: no node in the graph)."""
     w, h = u.shape[0], v.shape[0]
-    src_u = (u - tx[:, None]) / a[:, None]  # H^-1 x
-    src_v = (v - ty[:, None]) / a[:, None]
-    wy = hat_weights(((src_v + 1) * h - 1) / 2, jy)  # [B, H_out, H_in]; pixel = ((X + 1) W - 1) / 2
+    src_u, src_v = _inverse_axis(u, a, tx), _inverse_axis(v, a, ty)  # H^-1 x
+    # pixel = ((X + 1) W - 1) / 2, written as one multiply-add
+    wy = hat_weights(src_v * (h / 2) + (h - 1) / 2, jy)  # [B, H_out, H_in]
     # W_x^T built in place ([B, W_in, W_out]; the hat is symmetric): no Transpose node in the graph
-    wx_t = hat_weights(jx.unsqueeze(0), (((src_u + 1) * w - 1) / 2).unsqueeze(1))
+    wx_t = hat_weights(jx.unsqueeze(0), (src_u * (w / 2) + (w - 1) / 2).unsqueeze(1))
     return wy.unsqueeze(1) @ img @ wx_t.unsqueeze(1)
 
 
@@ -98,36 +92,67 @@ class DeployNet(nn.Module):
         # constant grids as buffers: no arange in the graph (TFLite has no IOTA kernel)
         self.register_buffer("u", pixel_centres(self.resolution), persistent=False)
         self.register_buffer("j", torch.arange(self.resolution, dtype=torch.float32), persistent=False)
-        box = box_average_matrix(128, self.resolution)
-        self.register_buffer("box", box, persistent=False)
-        self.register_buffer("box_t", box.t().contiguous(), persistent=False)
 
     def block_input(self, inp: torch.Tensor) -> torch.Tensor:
-        # the network's own per-block input normalisation (PRGFlowNet._standardise)
-        return self.net._standardise(inp)
+        """``PRGFlowNet._standardise`` written without shape arithmetic: each patch to zero mean, unit std.
+
+        The batch is ``-1`` and the pixel count a constant, so the graph has no
+        Shape/Gather/ReduceProd nodes (the unbiased std's ``N - 1`` included), and
+        every tensor is at most 3-D before the blocks (the Edge TPU's rule).
+        """
+        c, r = self.c, self.resolution  # python ints: a traced ``inp.shape`` would put Shape nodes in the graph
+        n = c * r * r
+        parts = inp.reshape(-1, 2, n)
+        centred = parts - parts.mean(dim=2, keepdim=True)
+        std = torch.sqrt((centred * centred).mean(dim=2, keepdim=True) * (n / (n - 1)))  # unbiased, as torch.std
+        return (centred / (std + 1e-3)).reshape(-1, 2 * c, r, r)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         c = self.c
-        if self.resolution != x.shape[-1]:
-            x = self.box @ x @ self.box_t  # = avg_pool2d (PRGFlowNet.forward)
+        if self.resolution != PATCH_SIZE:
+            x = torch.nn.functional.avg_pool2d(x, PATCH_SIZE // self.resolution)  # as PRGFlowNet.forward
         p1, p2 = x[:, :c], x[:, c:]
-        b = x.shape[0]
-        a = torch.ones(b, dtype=x.dtype, device=x.device)
-        tx = torch.zeros_like(a)
-        ty = torch.zeros_like(a)
+        # the warp so far, H = [[a, 0, tx], [0, a, ty]]; None = the identity's 1 or 0 (no node in the graph)
+        a = tx = ty = None
         for k, (kind, block) in enumerate(zip(self.kinds, self.blocks)):
             if self.ic and k > 0:
-                warped = _separable(p1, a, tx * self.inv_ratio, ty * self.inv_ratio, self.u, self.u, self.j, self.j)
+                warped = _separable(p1, a, _scaled(tx, self.inv_ratio), _scaled(ty, self.inv_ratio), self.u, self.u, self.j, self.j)
                 inp = torch.cat([warped, p2], dim=1)
             else:
                 inp = x
             d = block(self.block_input(inp))
             if kind == "T":  # dH = [[1, 0, d0], [0, 1, d1]]
-                tx, ty = tx + d[:, 0], ty + d[:, 1]
+                tx, ty = _plus(tx, d[:, 0]), _plus(ty, d[:, 1])
             elif kind == "S":  # dH = diag(1 + d0, 1 + d0, 1)
                 s = 1 + d[:, 0]
-                a, tx, ty = s * a, s * tx, s * ty
+                a, tx, ty = _times(s, a, one=True), _times(s, tx), _times(s, ty)
             else:  # PS
                 s = 1 + d[:, 0]
-                a, tx, ty = s * a, s * tx + d[:, 1], s * ty + d[:, 2]
-        return torch.stack([a - 1, tx, ty], dim=-1)
+                a, tx, ty = _times(s, a, one=True), _plus(_times(s, tx), d[:, 1]), _plus(_times(s, ty), d[:, 2])
+        zero = d[:, :1] * 0  # [B, 1]: the shape of a component the stack never set
+        return torch.cat([_column(a, zero, -1.0), _column(tx, zero), _column(ty, zero)], dim=1)
+
+
+def _inverse_axis(u: torch.Tensor, a: torch.Tensor | None, t: torch.Tensor | None) -> torch.Tensor:
+    """``(u - t) / a`` per pair, ``[B, N]`` (``[1, N]`` when the warp is the identity)."""
+    src = u.unsqueeze(0) if t is None else u - t[:, None]
+    return src if a is None else src / a[:, None]
+
+
+def _plus(v: torch.Tensor | None, w: torch.Tensor) -> torch.Tensor:
+    return w if v is None else v + w
+
+
+def _times(s: torch.Tensor, v: torch.Tensor | None, one: bool = False) -> torch.Tensor | None:
+    """``s * v``, where ``v = None`` stands for 1 (``one``: the zoom) or 0 (a shift)."""
+    if v is None:
+        return s if one else None
+    return s * v
+
+
+def _scaled(v: torch.Tensor | None, factor: float) -> torch.Tensor | None:
+    return None if v is None else v * factor
+
+
+def _column(v: torch.Tensor | None, zero: torch.Tensor, offset: float = 0.0) -> torch.Tensor:
+    return zero if v is None else (v + offset).unsqueeze(1)

@@ -1,8 +1,9 @@
 """int8 post-training static quantisation with ONNX Runtime (QDQ or QOperator, per-channel weights).
 
 Calibration pairs come from :class:`prgflow.data.stream.PairStream`, i.e. the
-*training* distribution (gamma1, clean, training split), never from the frozen
-test sets on which the accuracy change is then reported.
+*training* distribution (the model's own warp range, gamma1 or gamma2, clean,
+training split), never from the frozen test sets on which the accuracy change
+is then reported.
 
 Only the convolutions and fully-connected layers are quantised by default: the
 IC-STN glue (3 x 3 warp composition, the sampling grid, GridSample) stays in
@@ -37,6 +38,7 @@ class QuantConfig:
     calibrate_method: str = "minmax"
     op_types: tuple[str, ...] = ("Conv", "Gemm")
     source: str = "embedded:train+procedural"
+    gamma: str = "gamma1"  # the warp range of the calibration pairs: the one the model was trained on
     n_pairs: int = 256
     batch: int = 32
     seed: int = 7
@@ -44,17 +46,20 @@ class QuantConfig:
     def describe(self) -> str:
         return (f"onnxruntime static int8, {self.quant_format.upper()}, act {self.activation_type}, weights "
                 f"{self.weight_type} per-{'channel' if self.per_channel else 'tensor'}, {self.calibrate_method} "
-                f"calibration on {self.n_pairs} pairs of {self.source}, ops {','.join(self.op_types)}")
+                f"calibration on {self.n_pairs} {self.gamma} pairs of {self.source}, ops {','.join(self.op_types)}")
 
 
 def calibration_batches(in_channels: int, cfg: QuantConfig) -> list[np.ndarray]:
     """``ceil(n_pairs / batch)`` float32 batches ``[b, 2C, 128, 128]`` from the training pair stream."""
+    from prgflow.data.pairs import GAMMAS
     from prgflow.data.stream import PairStream, StreamConfig
 
     if cfg.n_pairs < 1:
         raise InputError(f"calibration needs at least one pair, got n_pairs={cfg.n_pairs}")
-    stream = PairStream(StreamConfig(source=cfg.source, grey=in_channels == 1, batch_size=min(cfg.batch, cfg.n_pairs),
-                                     seed=cfg.seed, bank_size=16))
+    if cfg.gamma not in GAMMAS:
+        raise InputError(f"unknown calibration gamma {cfg.gamma!r}; use one of {sorted(GAMMAS)}")
+    stream = PairStream(StreamConfig(source=cfg.source, gamma=GAMMAS[cfg.gamma], grey=in_channels == 1,
+                                     batch_size=min(cfg.batch, cfg.n_pairs), seed=cfg.seed, bank_size=16))
     out, n = [], 0
     for x, _ in stream:
         out.append(x.numpy().astype(np.float32) / 255.0)

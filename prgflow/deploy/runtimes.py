@@ -147,7 +147,8 @@ def int8_onnx(model: LoadedModel, cfg: RuntimeConfig, name: str = "ort-int8", **
     """``(path, description)`` of the model quantised by ONNX Runtime (QDQ unless ``quant_format`` says otherwise)."""
     from prgflow.deploy.quantize import QuantConfig, quantize_model
 
-    qcfg = QuantConfig(source=cfg.calibration, n_pairs=cfg.calibration_pairs, **({"quant_format": "qdq"} | qcfg_kwargs))
+    qcfg = QuantConfig(source=cfg.calibration, gamma=model.gamma, n_pairs=cfg.calibration_pairs,
+                       **({"quant_format": "qdq"} | qcfg_kwargs))
     path = os.path.join(workdir(cfg), f"{model.name}.{name}.onnx")
     if not os.path.exists(path):  # one quantisation per model and workdir
         quantize_model(fp32_onnx(model, cfg), model.in_channels, qcfg, path)
