@@ -228,15 +228,19 @@ def test_sweep_networks_grow_as_specified():
 @pytest.mark.skipif(not os.environ.get("PRGFLOW_SLOW_TESTS"), reason="litert-torch conversion takes ~60 s; set PRGFLOW_SLOW_TESTS=1")
 def test_tflite_roundtrip(tmp_path):
     pytest.importorskip("litert_torch")
-    from prgflow.deploy.tflite import convert_tflite, tflite_ops, tflite_runner
+    from prgflow.deploy.tflite import convert_tflite, io_types, quantize_tflite_int8, tflite_ops, tflite_runner
 
     net = tiny(warps="Tx1,Sx1")
     path = convert_tflite(net, str(tmp_path / "m.tflite"), 1, batch=1)  # checks parity itself
-    assert "CONV_2D" in tflite_ops(path)
+    assert "CONV_2D" in tflite_ops(path) and io_types(path) == ("float32", "float32")
     x = network_input(*_frozen_inputs(3))
     with torch.no_grad():
         ref = FinalPrediction(net)(torch.from_numpy(x)).numpy()
     assert np.abs(tflite_runner("t", path, 1)(x) - ref).max() < 1e-4
+    # full int8, int8 graph input and output: what the Edge TPU compiler requires
+    q = quantize_tflite_int8(path, str(tmp_path / "m.int8.tflite"), calibration_batches(1, QuantConfig(n_pairs=8, batch=8)))
+    assert io_types(q) == ("int8", "int8")
+    assert tflite_runner("q", q, 1)(x).shape == (3, 3)
 
 
 def test_a_shipped_name_exports_the_trained_weights_not_random_ones() -> None:

@@ -55,7 +55,7 @@ def run(args: argparse.Namespace) -> int:
         if args.edgetpu:
             _print_edgetpu(report_from_onnx(model.name, final))
         return 0
-    from prgflow.deploy.tflite import convert_tflite, quantize_tflite_int8, tflite_ops
+    from prgflow.deploy.tflite import convert_tflite, io_types, quantize_tflite_int8, tflite_ops, tflite_runner
 
     fp32 = out if args.format == "tflite" else out.replace(".int8.tflite", "") + ".fp32.tflite"
     convert_tflite(model.module, fp32, model.in_channels, batch=args.static_batch or 1, warp=args.warp)
@@ -65,14 +65,17 @@ def run(args: argparse.Namespace) -> int:
         from prgflow.deploy.quantize import calibration_batches
 
         final = quantize_tflite_int8(fp32, out, calibration_batches(model.in_channels, _quant_config(args, model)))
-        print(f"wrote {final} (int8 weights and activations)")
+        print(f"wrote {final} (int8 weights and activations; graph input {io_types(final)[0]}, output {io_types(final)[1]})")
+        if args.accuracy_pairs > 0:
+            runners = [tflite_runner(n, p, os.cpu_count() or 1) for n, p in (("fp32", fp32), ("int8", final))]
+            _print_accuracy_change(runners, model, args.accuracy_pairs, "the LiteRT interpreter")
     if args.edgetpu:
         _print_edgetpu(report_from_tflite(model.name, tflite_ops(final)))
     return 0
 
 
 def _int8_onnx(args: argparse.Namespace, model, fp32: str, out: str) -> str:
-    from prgflow.deploy.quantize import accuracy_change, quantize_model
+    from prgflow.deploy.quantize import quantize_model
     from prgflow.deploy.runtimes import RuntimeConfig, ort_runner
 
     qc = _quant_config(args, model)
@@ -87,13 +90,19 @@ def _int8_onnx(args: argparse.Namespace, model, fp32: str, out: str) -> str:
             runners = [Runner(n, openvino_runner_fn(p, rc.threads)[0], p) for n, p in (("fp32", fp32), ("int8", out))]
         else:
             runners = [ort_runner("fp32", fp32, rc, ""), ort_runner("int8", out, rc, "")]
-        rows = accuracy_change(*runners, model.in_channels, args.accuracy_pairs)
-        print(f"accuracy change on the frozen sets, both graphs run by {args.accuracy_runtime}:")
-        print(f"{'set':14} {'fp32 Es':>8} {'int8 Es':>8} {'dEs':>6} {'fp32 Et':>8} {'int8 Et':>8} {'dEt':>6}  (median, paper px)")
-        for r in rows:
-            print(f"{r['set']:14} {r['fp32_e_scale']:8.2f} {r['int8_e_scale']:8.2f} {r['delta_e_scale']:+6.2f} "
-                  f"{r['fp32_e_trans']:8.2f} {r['int8_e_trans']:8.2f} {r['delta_e_trans']:+6.2f}")
+        _print_accuracy_change(runners, model, args.accuracy_pairs, args.accuracy_runtime)
     return out
+
+
+def _print_accuracy_change(runners, model, pairs: int, runtime: str) -> None:
+    from prgflow.deploy.quantize import accuracy_change
+
+    rows = accuracy_change(*runners, model.in_channels, pairs)
+    print(f"accuracy change on the frozen sets, both graphs run by {runtime}:")
+    print(f"{'set':14} {'fp32 Es':>8} {'int8 Es':>8} {'dEs':>6} {'fp32 Et':>8} {'int8 Et':>8} {'dEt':>6}  (median, paper px)")
+    for r in rows:
+        print(f"{r['set']:14} {r['fp32_e_scale']:8.2f} {r['int8_e_scale']:8.2f} {r['delta_e_scale']:+6.2f} "
+              f"{r['fp32_e_trans']:8.2f} {r['int8_e_trans']:8.2f} {r['delta_e_trans']:+6.2f}")
 
 
 def _quant_config(args: argparse.Namespace, model):

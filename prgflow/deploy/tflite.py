@@ -2,9 +2,11 @@
 
 float32: ``litert_torch.convert`` of the deployment graph (static batch).
 int8: ai-edge-quantizer's static ``a8w8`` recipe (int8 weights and activations,
-calibrated on training pairs).  That recipe keeps float32 *graph inputs and
-outputs* (a QUANTIZE op first, a DEQUANTIZE op last); the Edge TPU compiler
-wants int8 I/O, which :func:`edgetpu.unsupported_ops` reports.
+calibrated on training pairs; with ai-edge-quantizer 0.10 the graph's input and
+output are int8 too, as the Edge TPU compiler wants: :func:`io_types`).  Its
+accuracy is measured, not assumed: ``prgflow export MODEL --format tflite-int8``
+prints the change on the frozen sets (docs/deployment.md: it collapses the
+estimate of the IC-STN stacks we ship).
 
 Convention: as :mod:`prgflow.deploy.runtimes` (``x`` float32 ``[B, 2C, 128, 128]``
 in [0, 1] -> ``[B, 3]`` crop-normalised ``[s, tx, ty]``).
@@ -112,6 +114,15 @@ def _from_output(y: np.ndarray, detail: dict) -> np.ndarray:
         return y
     scale, zero = detail["quantization"]
     return (y.astype(np.float64) - zero) * scale
+
+
+def io_types(path: str) -> tuple[str, str]:
+    """Element types of the graph's first input and output (``"int8"``, ``"float32"`` ...)."""
+    _require()
+    from ai_edge_litert.interpreter import Interpreter
+
+    interp = Interpreter(path)
+    return tuple(np.dtype(d[0]["dtype"]).name for d in (interp.get_input_details(), interp.get_output_details()))
 
 
 def tflite_ops(path: str) -> list[str]:
