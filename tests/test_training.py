@@ -60,7 +60,7 @@ def test_short_training_beats_identity(tmp_path):
     assert row["e_scale"] < 1.1 * ident.e_scale, (row["e_scale"], ident.e_scale)
     # the hidden units of every block's head are still alive (a dying-ReLU regression guard: with a plain
     # ReLU head 99.98 % of them ended negative, a positive fraction of 0.0002; this run, alone, gives 0.094,
-    # and with the whole suite before it a little more, as the cached procedural images differ)
+    # and it passed 0.1 inside the whole suite, a state difference we have not traced)
     seen = []
     for blk in model.blocks:
         blk[-1].fc1.register_forward_hook(lambda _m, _i, out: seen.append(float((out > 0).float().mean())))
