@@ -126,7 +126,7 @@ class Estimator:
 
     @staticmethod
     def list_pretrained() -> list[dict]:
-        """The shipped models: name, architecture, size, warps and their eval numbers."""
+        """The shipped models: name, architecture, size, warps, training steps and their eval numbers."""
         out = []
         if not os.path.isdir(PRETRAINED_DIR):
             return out
@@ -138,7 +138,8 @@ class Estimator:
             ev = _read_json(os.path.join(d, "eval.json")) if os.path.isfile(os.path.join(d, "eval.json")) else []
             out.append({"name": name, "arch": cfg["arch"], "size": cfg["size"], "warps": cfg["warps"],
                         "resolution": int(cfg.get("resolution", 128)), "grey": cfg.get("grey", True),
-                        "gamma": cfg.get("gamma"), "eval": ev})
+                        "gamma": cfg.get("gamma"), "trained_steps": cfg.get("trained_steps"),
+                        "warm_start_steps": cfg.get("warm_start_steps", 0), "eval": ev})
         return out
 
     @property

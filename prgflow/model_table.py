@@ -98,15 +98,9 @@ def pretrained_markdown() -> str:
 
         tgt = PAPER_TARGETS.get(r["name"])
         tgt_s = "--" if tgt is None else f"{tgt[0]}: {tgt[1]} / {tgt[2]}"
-        from prgflow.estimator import PRETRAINED_DIR
-        import json
-        import os
-
-        with open(os.path.join(PRETRAINED_DIR, r["name"], "config.json"), encoding="utf-8") as f:
-            cfg = json.load(f)
-        steps = cfg.get("trained_steps", "?")
-        if cfg.get("warm_start_steps"):
-            steps = f"{cfg['warm_start_steps']} + {steps}"
+        steps = r["trained_steps"] if r["trained_steps"] is not None else "?"
+        if r["warm_start_steps"]:
+            steps = f"{r['warm_start_steps']} + {steps}"
         out.append(
             f"| `{r['name']}` | {r['arch']} | {r['size']} | {r['gamma']} | {cell('gamma1-clean')} | {cell('gamma1-da')} | "
             f"{cell('gamma2-clean')} | {cell('gamma2-da')} | {fail('gamma1-clean')} / {fail('gamma1-da')} | "

@@ -27,7 +27,7 @@ class LoadedModel:
     name: str
     in_channels: int
     pretrained: bool
-    gamma: str = "gamma1"  # the warp range it was trained on (prgflow.data.pairs.GAMMAS): int8 calibrates there
+    gamma: str | tuple[float, float, float] = "gamma1"  # the warp range it was trained on (prgflow.data.pairs.GAMMAS): int8 calibrates there
 
 
 def randomize_zero_layers(model: nn.Module, seed: int = 0, std: float = 1e-3) -> nn.Module:
@@ -79,8 +79,8 @@ def load_model(spec: str, seed: int = 0) -> LoadedModel:
         raise DeployError(f"the estimator for {spec!r} exposes no torch model (.model) to export")
     model.eval()
     name = getattr(est, "name", None) or os.path.splitext(os.path.basename(spec))[0]
-    gamma = getattr(est, "meta", {}).get("gamma") or "gamma1"
-    return LoadedModel(model, str(name), int(getattr(model, "in_channels", 1)), pretrained=True, gamma=str(gamma))
+    gamma = getattr(est, "meta", {}).get("gamma") or "gamma1"  # a name, or three numbers (TrainConfig.gamma)
+    return LoadedModel(model, str(name), int(getattr(model, "in_channels", 1)), pretrained=True, gamma=gamma)
 
 
 def _is_architecture(name: str) -> bool:

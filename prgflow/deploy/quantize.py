@@ -38,7 +38,7 @@ class QuantConfig:
     calibrate_method: str = "minmax"
     op_types: tuple[str, ...] = ("Conv", "Gemm")
     source: str = "embedded:train+procedural"
-    gamma: str = "gamma1"  # the warp range of the calibration pairs: the one the model was trained on
+    gamma: str | tuple[float, float, float] = "gamma1"  # the calibration pairs' warp range: the model's training one
     n_pairs: int = 256
     batch: int = 32
     seed: int = 7
@@ -51,14 +51,12 @@ class QuantConfig:
 
 def calibration_batches(in_channels: int, cfg: QuantConfig) -> list[np.ndarray]:
     """``ceil(n_pairs / batch)`` float32 batches ``[b, 2C, 128, 128]`` from the training pair stream."""
-    from prgflow.data.pairs import GAMMAS
+    from prgflow.data.pairs import resolve_gamma
     from prgflow.data.stream import PairStream, StreamConfig
 
     if cfg.n_pairs < 1:
         raise InputError(f"calibration needs at least one pair, got n_pairs={cfg.n_pairs}")
-    if cfg.gamma not in GAMMAS:
-        raise InputError(f"unknown calibration gamma {cfg.gamma!r}; use one of {sorted(GAMMAS)}")
-    stream = PairStream(StreamConfig(source=cfg.source, gamma=GAMMAS[cfg.gamma], grey=in_channels == 1,
+    stream = PairStream(StreamConfig(source=cfg.source, gamma=resolve_gamma(cfg.gamma), grey=in_channels == 1,
                                      batch_size=min(cfg.batch, cfg.n_pairs), seed=cfg.seed, bank_size=16))
     out, n = [], 0
     for x, _ in stream:
