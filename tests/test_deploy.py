@@ -228,7 +228,7 @@ def test_sweep_networks_grow_as_specified():
 @pytest.mark.skipif(not os.environ.get("PRGFLOW_SLOW_TESTS"), reason="litert-torch conversion takes ~60 s; set PRGFLOW_SLOW_TESTS=1")
 def test_tflite_roundtrip(tmp_path):
     pytest.importorskip("litert_torch")
-    from prgflow.deploy.tflite import convert_tflite, io_types, quantize_tflite_int8, tflite_ops, tflite_runner
+    from prgflow.deploy.tflite import convert_tflite, io_types, op_output_types, quantize_tflite_int8, tflite_ops, tflite_runner
 
     net = tiny(warps="Tx1,Sx1")
     path = convert_tflite(net, str(tmp_path / "m.tflite"), 1, batch=1)  # checks parity itself
@@ -241,6 +241,30 @@ def test_tflite_roundtrip(tmp_path):
     q = quantize_tflite_int8(path, str(tmp_path / "m.int8.tflite"), calibration_batches(1, QuantConfig(n_pairs=8, batch=8)))
     assert io_types(q) == ("int8", "int8")
     assert tflite_runner("q", q, 1)(x).shape == (3, 3)
+    # int8 blocks, int16 warp glue: the convolutions int8, the warp's matrix products int16
+    q16 = quantize_tflite_int8(path, str(tmp_path / "m.int8x16.tflite"), calibration_batches(1, QuantConfig(n_pairs=8, batch=8)),
+                               precision="int8x16")
+    types = op_output_types(q16)
+    assert types["CONV_2D"] == {"int8"} and types["BATCH_MATMUL"] == {"int16"}
+    assert tflite_runner("q16", q16, 1)(x).shape == (3, 3)
+
+
+def test_tflite_calibration_range_covers_every_pair() -> None:
+    """A per-pair scalar (a block's shift) that changes sign from pair to pair keeps its whole spread.
+
+    (ai-edge-quantizer's default, a moving average of each sample's extremes, gives
+    such a tensor about the mean of its values as range: the int8 collapse of docs/deployment.md.)
+    """
+    from functools import reduce
+
+    from prgflow.deploy.tflite import global_min_max
+
+    shifts = [0.2, -0.15, 0.05, -0.3, 0.1]
+    qsv = reduce(global_min_max, [{"min": np.array(v), "max": np.array(v)} for v in shifts])
+    assert float(qsv["min"]) == -0.3 and float(qsv["max"]) == 0.2
+    per_channel = global_min_max({"min": np.array([0.0, -1.0]), "max": np.array([1.0, 0.5])},
+                                 {"min": np.array([-2.0, 0.0]), "max": np.array([0.5, 3.0])})
+    assert per_channel["min"].tolist() == [-2.0, -1.0] and per_channel["max"].tolist() == [1.0, 3.0]
 
 
 def test_a_shipped_name_exports_the_trained_weights_not_random_ones() -> None:

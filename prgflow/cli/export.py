@@ -1,11 +1,13 @@
-"""``prgflow export MODEL --format onnx|onnx-int8|tflite|tflite-int8``."""
+"""``prgflow export MODEL --format onnx|onnx-int8|tflite|tflite-int8|tflite-int8x16``."""
 
 from __future__ import annotations
 
 import argparse
 import os
 
-FORMATS = ("onnx", "onnx-int8", "tflite", "tflite-int8")
+FORMATS = ("onnx", "onnx-int8", "tflite", "tflite-int8", "tflite-int8x16")
+# the TFLite int8 formats and their precision (prgflow.deploy.tflite.PRECISIONS)
+TFLITE_PRECISION = {"tflite-int8": "int8", "tflite-int8x16": "int8x16"}
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -39,7 +41,8 @@ def run(args: argparse.Namespace) -> int:
     model = load_model(args.model)
     if not model.pretrained:
         print(f"note: {model.name} has random weights (speed and format checks only; accuracy figures are meaningless)")
-    ext = {"onnx": ".onnx", "onnx-int8": ".int8.onnx", "tflite": ".tflite", "tflite-int8": ".int8.tflite"}[args.format]
+    ext = {"onnx": ".onnx", "onnx-int8": ".int8.onnx", "tflite": ".tflite", "tflite-int8": ".int8.tflite",
+           "tflite-int8x16": ".int8x16.tflite"}[args.format]
     out = args.out or f"{model.name}{ext}"
     if args.static_batch < 0:
         raise InputError("--static-batch must be >= 1 (or 0 for the default)")
@@ -57,15 +60,18 @@ def run(args: argparse.Namespace) -> int:
         return 0
     from prgflow.deploy.tflite import convert_tflite, io_types, quantize_tflite_int8, tflite_ops, tflite_runner
 
-    fp32 = out if args.format == "tflite" else out.replace(".int8.tflite", "") + ".fp32.tflite"
+    base = out[: -len(ext)] if out.endswith(ext) else out.removesuffix(".tflite")
+    fp32 = out if args.format == "tflite" else base + ".fp32.tflite"
     convert_tflite(model.module, fp32, model.in_channels, batch=args.static_batch or 1, warp=args.warp)
     print(f"wrote {fp32} (float32, static batch {args.static_batch or 1})")
     final = fp32
-    if args.format == "tflite-int8":
+    if args.format in TFLITE_PRECISION:
         from prgflow.deploy.quantize import calibration_batches
 
-        final = quantize_tflite_int8(fp32, out, calibration_batches(model.in_channels, _quant_config(args, model)))
-        print(f"wrote {final} (int8 weights and activations; graph input {io_types(final)[0]}, output {io_types(final)[1]})")
+        precision = TFLITE_PRECISION[args.format]
+        final = quantize_tflite_int8(fp32, out, calibration_batches(model.in_channels, _quant_config(args, model)), precision)
+        what = "every op int8" if precision == "int8" else "blocks int8, warp glue int16"
+        print(f"wrote {final} (int8 weights; {what}; graph input {io_types(final)[0]}, output {io_types(final)[1]})")
         if args.accuracy_pairs > 0:
             runners = [tflite_runner(n, p, os.cpu_count() or 1) for n, p in (("fp32", fp32), ("int8", final))]
             _print_accuracy_change(runners, model, args.accuracy_pairs, "the LiteRT interpreter")

@@ -10,6 +10,7 @@ over their fixed batch.
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import tempfile
 from dataclasses import dataclass, field
@@ -186,11 +187,38 @@ RUNTIMES.add("openvino-bf16", _openvino("openvino-bf16", int8=False, precision="
 RUNTIMES.add("openvino-int8", _openvino("openvino-int8", int8=True))
 
 
-@RUNTIMES.register("tflite")
-def tflite_runtime(model: LoadedModel, cfg: RuntimeConfig) -> Runner:
-    from prgflow.deploy.tflite import convert_tflite, tflite_runner
+def fp32_tflite(model: LoadedModel, cfg: RuntimeConfig) -> str:
+    """Path of the model's float32 ``.tflite`` (static batch ``cfg.static_batch``), converted once per workdir."""
+    from prgflow.deploy.tflite import convert_tflite
 
-    path = os.path.join(workdir(cfg), f"{model.name}.fp32.tflite")
+    path = os.path.join(workdir(cfg), f"{model.name}.b{cfg.static_batch}.fp32.tflite")
     if not os.path.exists(path):
         convert_tflite(model.module, path, model.in_channels, batch=cfg.static_batch)
-    return tflite_runner("tflite", path, cfg.threads)
+    return path
+
+
+@RUNTIMES.register("tflite")
+def tflite_runtime(model: LoadedModel, cfg: RuntimeConfig) -> Runner:
+    from prgflow.deploy.tflite import tflite_runner
+
+    return tflite_runner("tflite", fp32_tflite(model, cfg), cfg.threads)
+
+
+def _tflite_quantized(name: str, precision: str):
+    def factory(model: LoadedModel, cfg: RuntimeConfig) -> Runner:
+        from prgflow.deploy.quantize import QuantConfig, calibration_batches
+        from prgflow.deploy.tflite import quantize_tflite_int8, tflite_runner
+
+        path = os.path.join(workdir(cfg), f"{model.name}.b{cfg.static_batch}.{precision}.tflite")
+        if not os.path.exists(path):
+            qcfg = QuantConfig(source=cfg.calibration, gamma=model.gamma, n_pairs=cfg.calibration_pairs)
+            quantize_tflite_int8(fp32_tflite(model, cfg), path, calibration_batches(model.in_channels, qcfg), precision)
+        runner = tflite_runner(name, path, cfg.threads)
+        return dataclasses.replace(runner, notes=f"{runner.notes}, ai-edge-quantizer {precision}")
+
+    return factory
+
+
+# TFLite (optional extra prgflow[tflite]): full int8, and int8 blocks with an int16 warp (prgflow.deploy.tflite)
+RUNTIMES.add("tflite-int8", _tflite_quantized("tflite-int8", "int8"))
+RUNTIMES.add("tflite-int8x16", _tflite_quantized("tflite-int8x16", "int8x16"))

@@ -1,12 +1,12 @@
 """TFLite export (optional extra ``tflite``: litert-torch, ai-edge-litert, ai-edge-quantizer).
 
 float32: ``litert_torch.convert`` of the deployment graph (static batch).
-int8: ai-edge-quantizer's static ``a8w8`` recipe (int8 weights and activations,
-calibrated on training pairs; with ai-edge-quantizer 0.10 the graph's input and
-output are int8 too, as the Edge TPU compiler wants: :func:`io_types`).  Its
-accuracy is measured, not assumed: ``prgflow export MODEL --format tflite-int8``
-prints the change on the frozen sets (docs/deployment.md: it collapses the
-estimate of the IC-STN stacks we ship).
+int8: ai-edge-quantizer's static recipes, calibrated on training pairs with the
+range of every pair (:func:`global_min_max`): ``int8`` quantises every op, with
+int8 graph input and output as the Edge TPU compiler wants (:func:`io_types`);
+``int8x16`` keeps the blocks int8 and the warp glue int16.  Their accuracy is
+measured, not assumed: ``prgflow export MODEL --format tflite-int8|tflite-int8x16``
+prints the change on the frozen sets (docs/deployment.md).
 
 Convention: as :mod:`prgflow.deploy.runtimes` (``x`` float32 ``[B, 2C, 128, 128]``
 in [0, 1] -> ``[B, 3]`` crop-normalised ``[s, tx, ty]``).
@@ -62,22 +62,73 @@ def convert_tflite(net: nn.Module, path: str, in_channels: int, batch: int = 1, 
     return path
 
 
-def quantize_tflite_int8(fp32_path: str, out_path: str, batches: list[np.ndarray]) -> str:
-    """Static int8 (a8w8) with ai-edge-quantizer, calibrated on ``batches`` (static batch of the fp32 file)."""
+# The precisions of ``quantize_tflite_int8``: which tensors get int8 and which int16 activations
+# (weights are int8 per channel in both).  "int8": every supported op (the Edge TPU's full-int8
+# file).  "int8x16": the blocks' tensors (convolutions, their regression heads) int8, the glue
+# between them (standardisation, warp composition, the sampling coordinates and hat weights in
+# pixels, the warp's matrix products) int16: a hat weight ``max(0, 1 - |p - j|)`` needs the
+# coordinate ``p`` to a few hundredths of a pixel over a 64-128 px range, which 8 bits cannot hold.
+PRECISIONS = ("int8", "int8x16")
+# litert-torch names each tensor after the module that made it; the blocks' tensors carry the
+# torch module path, the glue's only the deployment graph's.  Checked after quantising.
+_BLOCK_TENSORS = r".*torch\.nn\.modules.*"
+
+
+def global_min_max(old: dict, new: dict) -> dict:
+    """Calibration update: the range of every sample seen so far.
+
+    ai-edge-quantizer's default update is a moving average (0.95) of each sample's
+    min and max. Calibrated one pair at a time (the file's static batch of 1), a
+    tensor that holds one number per pair (a block's shift, the composed warp) then
+    gets about the *mean* of that number as its range, not its spread: the int8
+    estimate collapsed to the identity's error (docs/deployment.md).
+    """
+    return {"min": np.minimum(old["min"], new["min"]), "max": np.maximum(old["max"], new["max"])}
+
+
+def _recipe(precision: str):
+    from ai_edge_quantizer import qtyping, recipe_manager
+
+    if precision not in PRECISIONS:
+        raise DeployError(f"unknown TFLite precision {precision!r}; choose one of {', '.join(PRECISIONS)}")
+    every = qtyping.TFLOperationName.ALL_SUPPORTED
+    rm = recipe_manager.RecipeManager()
+    if precision == "int8":
+        rm.add_static_config(".*", every, activation_num_bits=8, weight_num_bits=8)
+    else:  # the later rule wins where both match
+        rm.add_static_config(".*", every, activation_num_bits=16, weight_num_bits=8)
+        rm.add_static_config(_BLOCK_TENSORS, every, activation_num_bits=8, weight_num_bits=8)
+    return rm.get_quantization_recipe()
+
+
+def quantize_tflite_int8(fp32_path: str, out_path: str, batches: list[np.ndarray], precision: str = "int8") -> str:
+    """Static quantisation with ai-edge-quantizer, calibrated on ``batches`` with :func:`global_min_max`.
+
+    ``precision`` is one of :data:`PRECISIONS`; the file keeps the fp32 file's static batch.
+    """
     _require()
     from ai_edge_litert.interpreter import Interpreter
-    from ai_edge_quantizer import quantizer, recipe
+    from ai_edge_quantizer import calibrator, quantizer, recipe_manager
 
+    quant_recipe = _recipe(precision)
     interp = Interpreter(fp32_path)
     sig = interp.get_signature_list()
     key = next(iter(sig))
     input_name = sig[key]["inputs"][0]
     b = int(interp.get_input_details()[0]["shape"][0])
     samples = [{input_name: x[i:i + b]} for x in batches for i in range(0, len(x) - b + 1, b)]
+    if not samples:
+        raise DeployError(f"no calibration batch holds the file's static batch of {b} pairs")
+    manager = recipe_manager.RecipeManager()
+    manager.load_quantization_recipe(quant_recipe)
+    calib = calibrator.Calibrator(fp32_path, num_threads=os.cpu_count() or 1, qsv_update_func=global_min_max)
+    calib.calibrate({key: samples}, manager)
     q = quantizer.Quantizer(fp32_path)
-    q.load_quantization_recipe(recipe.static_wi8_ai8())
-    result = q.quantize(q.calibrate({key: samples}))
-    result.export_model(out_path, overwrite=True)
+    q.load_quantization_recipe(quant_recipe)
+    q.quantize(calib.get_model_qsvs()).export_model(out_path, overwrite=True)
+    if precision == "int8x16" and "int8" not in op_output_types(out_path).get("CONV_2D", set()):
+        raise DeployError("the int8x16 recipe did not reach the convolutions (the converter's tensor names changed); "
+                          "use --format tflite-int8 or tflite")
     return out_path
 
 
@@ -123,6 +174,19 @@ def io_types(path: str) -> tuple[str, str]:
 
     interp = Interpreter(path)
     return tuple(np.dtype(d[0]["dtype"]).name for d in (interp.get_input_details(), interp.get_output_details()))
+
+
+def op_output_types(path: str) -> dict[str, set[str]]:
+    """Builtin operator name -> element types of its outputs, over a ``.tflite`` file."""
+    _require()
+    from ai_edge_litert.interpreter import Interpreter
+
+    interp = Interpreter(path)
+    dtypes = {t["index"]: np.dtype(t["dtype"]).name for t in interp.get_tensor_details()}
+    out: dict[str, set[str]] = {}
+    for op in interp._get_ops_details():
+        out.setdefault(op["op_name"], set()).update(dtypes[i] for i in op["outputs"] if i in dtypes)
+    return out
 
 
 def tflite_ops(path: str) -> list[str]:
