@@ -161,3 +161,25 @@ def test_onnx_export(name, tmp_path, built):
     x = torch.rand(1, 2, 128, 128)
     torch.onnx.export(model, (x,), str(path), opset_version=17, dynamo=False)
     onnx.checker.check_model(str(path))
+
+
+@pytest.mark.parametrize("arch", ["vanilla", "resnet", "squeezenet", "mobilenet", "shufflenet"])
+def test_every_input_row_and_column_reaches_a_block_output(arch):
+    """Structural receptive field: no input row or column may be skipped by a strided 1x1 convolution.
+
+    (The SqueezeNet block once put its stride on the fire module's 1x1 squeeze:
+    after the stride-2 stem that reads every fourth row and column, and 33 of the
+    128 input rows never reached the output.)  Random weights, eval-mode BN, a
+    non-zero last layer: a gradient of exactly zero at a whole row can only be structural.
+    """
+    import prgflow.models.blocks  # noqa: F401  (registers the blocks)
+    from prgflow.models.blocks.registry import BLOCKS
+
+    torch.manual_seed(0)
+    block = BLOCKS.get(arch)(2, 2, 8, 16).eval()
+    torch.nn.init.normal_(block[-1].fc2.weight)
+    x = torch.randn(1, 2, 128, 128, requires_grad=True)
+    block(x).sum().backward()
+    reach = x.grad.abs().sum(dim=(0, 1))
+    assert (reach.sum(dim=1) > 0).all(), f"input rows never reach the output: {(reach.sum(dim=1) == 0).nonzero().flatten().tolist()}"
+    assert (reach.sum(dim=0) > 0).all(), "input columns never reach the output"

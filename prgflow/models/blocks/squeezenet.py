@@ -1,6 +1,13 @@
 """SqueezeNet block (paper Fig. 2c, after Iandola et al.): fire modules
-(1x1 squeeze, then parallel 1x1 and 3x3 expands, concatenated); the squeeze
-convolution takes the stride."""
+(1x1 squeeze, then parallel 1x1 and 3x3 expands, concatenated).
+
+The paper replaces each max-pool by a stride "in the previous convolutional
+block": here the fire module's expand convolutions take it.  (Until this was
+changed the 1x1 squeeze took it: a strided 1x1 convolution after the stride-2
+stem reads every fourth input row and column and nothing between, so about
+half the input pixels never reached the block's output, and SqueezeNet4 small
+never learnt translation; tests/test_models.py checks every block sees every
+pixel.)"""
 
 import torch
 from torch import nn
@@ -13,9 +20,9 @@ class Fire(nn.Module):
     def __init__(self, c_in: int, c_out: int, stride: int) -> None:
         super().__init__()
         squeeze = max(4, c_out // 4)
-        self.squeeze = conv_bn_relu(c_in, squeeze, 1, stride=stride)
-        self.expand1 = conv_bn_relu(squeeze, c_out // 2, 1)
-        self.expand3 = conv_bn_relu(squeeze, c_out - c_out // 2, 3)
+        self.squeeze = conv_bn_relu(c_in, squeeze, 1)
+        self.expand1 = conv_bn_relu(squeeze, c_out // 2, 1, stride=stride)
+        self.expand3 = conv_bn_relu(squeeze, c_out - c_out // 2, 3, stride=stride)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         s = self.squeeze(x)
