@@ -43,11 +43,6 @@ def pixel_centres(size: int) -> torch.Tensor:
     return (torch.arange(size, dtype=torch.float32) * 2 + 1) / size - 1
 
 
-def hat_weights(src_px: torch.Tensor, pixels: torch.Tensor) -> torch.Tensor:
-    """``[B, N]`` source pixel coordinates -> ``[B, N, len(pixels)]`` weights ``max(0, 1 - |p - j|)``."""
-    return torch.relu(1.0 - torch.abs(src_px.unsqueeze(-1) - pixels))
-
-
 def separable_warp(img: torch.Tensor, a: torch.Tensor, tx: torch.Tensor, ty: torch.Tensor) -> torch.Tensor:
     """``I2(x) = I1(H^-1 x)`` for ``H = [[a, 0, tx], [0, a, ty]]`` in the *patch's* normalised coordinates.
 
@@ -60,14 +55,30 @@ def separable_warp(img: torch.Tensor, a: torch.Tensor, tx: torch.Tensor, ty: tor
 
 
 def _separable(img, a, tx, ty, u, v, jx, jy) -> torch.Tensor:
-    """As :func:`separable_warp`; ``a``, ``tx``, ``ty`` may be None (1, 0, 0: no node in the graph)."""
+    """As :func:`separable_warp`; ``a``, ``tx``, ``ty`` may be None (1, 0, 0: no node in the graph).
+
+    The hat weight of output pixel ``i`` and source pixel ``j`` is written as
+    ``1 - |clip(d_i + (i - j), -1, 1)|`` with ``d_i = p_i - i`` the displacement in
+    pixels (small) and ``i - j`` a constant integer matrix: the same number as
+    ``max(0, 1 - |p_i - j|)``, but no tensor of the graph holds a coordinate that
+    spans the whole patch. Quantised to 8 bits such a coordinate has half-pixel
+    steps, and the int8 TFLite warp was off by px; here the sum and the clip are one
+    int8 ``ADD`` with a fused ``RELU_N1_TO_1``, whose output has 1/127 px steps
+    (docs/deployment.md).
+    """
     w, h = u.shape[0], v.shape[0]
     src_u, src_v = _inverse_axis(u, a, tx), _inverse_axis(v, a, ty)  # H^-1 x
-    # pixel = ((X + 1) W - 1) / 2, written as one multiply-add
-    wy = hat_weights(src_v * (h / 2) + (h - 1) / 2, jy)  # [B, H_out, H_in]
-    # W_x^T built in place ([B, W_in, W_out]; the hat is symmetric): no Transpose node in the graph
-    wx_t = hat_weights(jx.unsqueeze(0), (src_u * (w / 2) + (w - 1) / 2).unsqueeze(1))
+    # displacement in pixels: pixel = ((X + 1) W - 1) / 2, so p_i - i = (X_src - X_i) W / 2
+    dv, du = (src_v - v) * (h / 2), (src_u - u) * (w / 2)
+    wy = _hat(dv.unsqueeze(-1) + (jy.unsqueeze(1) - jy))  # [B, H_out, H_in]
+    # W_x^T built in place ([B, W_in, W_out]): no Transpose node in the graph
+    wx_t = _hat(du.unsqueeze(1) + (jx - jx.unsqueeze(1)))
     return wy.unsqueeze(1) @ img @ wx_t.unsqueeze(1)
+
+
+def _hat(d: torch.Tensor) -> torch.Tensor:
+    """``max(0, 1 - |d|)`` as ``1 - |clip(d, -1, 1)|``."""
+    return 1.0 - torch.abs(torch.nn.functional.hardtanh(d))
 
 
 class DeployNet(nn.Module):
