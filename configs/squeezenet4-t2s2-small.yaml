@@ -1,5 +1,5 @@
-# SqueezeNet4 small, NOT shipped (its translation was not learnt in this budget; record in
-# docs/results/not_shipped/squeezenet4-t2s2-small/). Train from scratch with
+# SqueezeNet4 small, NOT shipped (it does not train with this recipe, before or after the fire
+# module's stride fix; records in docs/results/not_shipped/squeezenet4-t2s2-small*/). Train from scratch with
 #   prgflow train configs/squeezenet4-t2s2-small.yaml            (add --resume to continue)
 # Trained here on the embedded corpus (train split photographs + procedural images)
 # on a 2-core CPU; with a GPU, raise max_steps (the paper trained 100 COCO epochs).
