@@ -241,12 +241,27 @@ def test_tflite_roundtrip(tmp_path):
     q = quantize_tflite_int8(path, str(tmp_path / "m.int8.tflite"), calibration_batches(1, QuantConfig(n_pairs=8, batch=8)))
     assert io_types(q) == ("int8", "int8")
     assert tflite_runner("q", q, 1)(x).shape == (3, 3)
-    # int8 blocks, int16 warp glue: the convolutions int8, the warp's matrix products int16
-    q16 = quantize_tflite_int8(path, str(tmp_path / "m.int8x16.tflite"), calibration_batches(1, QuantConfig(n_pairs=8, batch=8)),
-                               precision="int8x16")
-    types = op_output_types(q16)
-    assert types["CONV_2D"] == {"int8"} and types["BATCH_MATMUL"] == {"int16"}
-    assert tflite_runner("q16", q16, 1)(x).shape == (3, 3)
+    # int8 all through the warp: the convolutions and the warp's matrix products
+    types = op_output_types(q)
+    assert types["CONV_2D"] == {"int8"} and types["BATCH_MATMUL"] == {"int8"}
+
+
+@pytest.mark.skipif(not os.environ.get("PRGFLOW_SLOW_TESTS"), reason="litert-torch conversion takes ~60 s; set PRGFLOW_SLOW_TESTS=1")
+def test_tflite_int8_of_a_shipped_model_keeps_its_accuracy(tmp_path):
+    """Full int8 (int8 warp included) within the issue's 0.3 px of float32 on gamma1 (it was +10 px)."""
+    pytest.importorskip("litert_torch")
+    from prgflow.deploy.loading import load_model
+    from prgflow.deploy.quantize import accuracy_change
+    from prgflow.deploy.tflite import convert_tflite, quantize_tflite_int8, tflite_runner
+
+    model = load_model("vanilla4-t2s2-small-half")
+    fp32 = convert_tflite(model.module, str(tmp_path / "h.tflite"), model.in_channels, batch=1)
+    q = quantize_tflite_int8(fp32, str(tmp_path / "h.int8.tflite"),
+                             calibration_batches(model.in_channels, QuantConfig(gamma=model.gamma)))
+    (row,) = accuracy_change(tflite_runner("fp32", fp32, 1), tflite_runner("int8", q, 1), model.in_channels, 300,
+                             sets=("gamma1-clean",))
+    assert row["fp32_e_scale"] < 2.0 and row["fp32_e_trans"] < 2.0  # the trained model, not the identity (11.3 / 10.3)
+    assert abs(row["delta_e_scale"]) <= 0.3 and abs(row["delta_e_trans"]) <= 0.3, row
 
 
 def test_tflite_calibration_range_covers_every_pair() -> None:

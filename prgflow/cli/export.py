@@ -1,13 +1,11 @@
-"""``prgflow export MODEL --format onnx|onnx-int8|tflite|tflite-int8|tflite-int8x16``."""
+"""``prgflow export MODEL --format onnx|onnx-int8|tflite|tflite-int8``."""
 
 from __future__ import annotations
 
 import argparse
 import os
 
-FORMATS = ("onnx", "onnx-int8", "tflite", "tflite-int8", "tflite-int8x16")
-# the TFLite int8 formats and their precision (prgflow.deploy.tflite.PRECISIONS)
-TFLITE_PRECISION = {"tflite-int8": "int8", "tflite-int8x16": "int8x16"}
+FORMATS = ("onnx", "onnx-int8", "tflite", "tflite-int8")
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -41,8 +39,7 @@ def run(args: argparse.Namespace) -> int:
     model = load_model(args.model)
     if not model.pretrained:
         print(f"note: {model.name} has random weights (speed and format checks only; accuracy figures are meaningless)")
-    ext = {"onnx": ".onnx", "onnx-int8": ".int8.onnx", "tflite": ".tflite", "tflite-int8": ".int8.tflite",
-           "tflite-int8x16": ".int8x16.tflite"}[args.format]
+    ext = {"onnx": ".onnx", "onnx-int8": ".int8.onnx", "tflite": ".tflite", "tflite-int8": ".int8.tflite"}[args.format]
     out = args.out or f"{model.name}{ext}"
     if args.static_batch < 0:
         raise InputError("--static-batch must be >= 1 (or 0 for the default)")
@@ -65,13 +62,11 @@ def run(args: argparse.Namespace) -> int:
     convert_tflite(model.module, fp32, model.in_channels, batch=args.static_batch or 1, warp=args.warp)
     print(f"wrote {fp32} (float32, static batch {args.static_batch or 1})")
     final = fp32
-    if args.format in TFLITE_PRECISION:
+    if args.format == "tflite-int8":
         from prgflow.deploy.quantize import calibration_batches
 
-        precision = TFLITE_PRECISION[args.format]
-        final = quantize_tflite_int8(fp32, out, calibration_batches(model.in_channels, _quant_config(args, model)), precision)
-        what = "every op int8" if precision == "int8" else "blocks int8, warp glue int16"
-        print(f"wrote {final} (int8 weights; {what}; graph input {io_types(final)[0]}, output {io_types(final)[1]})")
+        final = quantize_tflite_int8(fp32, out, calibration_batches(model.in_channels, _quant_config(args, model)))
+        print(f"wrote {final} (int8 weights and activations; graph input {io_types(final)[0]}, output {io_types(final)[1]})")
         if args.accuracy_pairs > 0:
             runners = [tflite_runner(n, p, os.cpu_count() or 1) for n, p in (("fp32", fp32), ("int8", final))]
             _print_accuracy_change(runners, model, args.accuracy_pairs, "the LiteRT interpreter")

@@ -29,7 +29,7 @@ EDGETPU_SUPPORTED: frozenset[str] = frozenset({
 # ONNX op -> the TFLite builtin a converter emits (None: nothing the Edge TPU list covers)
 ONNX_TO_TFLITE: dict[str, str | None] = {
     "Conv": "CONV_2D", "Gemm": "FULLY_CONNECTED", "Relu": "RELU", "Add": "ADD", "Sub": "SUB", "Mul": "MUL",
-    "Div": "DIV", "Abs": "ABS", "MatMul": "BATCH_MATMUL", "Concat": "CONCATENATION", "Reshape": "RESHAPE",
+    "Div": "DIV", "Reciprocal": "DIV", "Abs": "ABS", "MatMul": "BATCH_MATMUL", "Concat": "CONCATENATION", "Reshape": "RESHAPE",
     "Flatten": "RESHAPE", "Transpose": "TRANSPOSE", "MaxPool": "MAX_POOL_2D", "AveragePool": "AVERAGE_POOL_2D",
     "GlobalAveragePool": "MEAN", "ReduceMean": "MEAN", "Slice": "STRIDED_SLICE", "Split": "SPLIT",
     "Unsqueeze": "EXPAND_DIMS", "Squeeze": "SQUEEZE", "Clip": "RELU6", "Sigmoid": "LOGISTIC", "Tanh": "TANH",

@@ -57,28 +57,35 @@ def separable_warp(img: torch.Tensor, a: torch.Tensor, tx: torch.Tensor, ty: tor
 def _separable(img, a, tx, ty, u, v, jx, jy) -> torch.Tensor:
     """As :func:`separable_warp`; ``a``, ``tx``, ``ty`` may be None (1, 0, 0: no node in the graph).
 
-    The hat weight of output pixel ``i`` and source pixel ``j`` is written as
-    ``1 - |clip(d_i + (i - j), -1, 1)|`` with ``d_i = p_i - i`` the displacement in
-    pixels (small) and ``i - j`` a constant integer matrix: the same number as
-    ``max(0, 1 - |p_i - j|)``, but no tensor of the graph holds a coordinate that
-    spans the whole patch. Quantised to 8 bits such a coordinate has half-pixel
-    steps, and the int8 TFLite warp was off by px; here the sum and the clip are one
-    int8 ``ADD`` with a fused ``RELU_N1_TO_1``, whose output has 1/127 px steps
-    (docs/deployment.md).
+    The hat weight of output pixel ``i`` and source pixel ``j`` is
+    ``max(0, 1 - |d_i + (i - j)|)`` with ``d_i = p_i - i`` the displacement in pixels
+    and ``i - j`` a constant integer matrix: the same number as ``max(0, 1 - |p_i - j|)``,
+    but no tensor of the graph holds a coordinate that spans the patch (the
+    displacement comes from the warp parameters directly, :func:`_displacement`).
+    Quantised to 8 bits such a coordinate has half-pixel steps, and the int8 TFLite
+    warp was off by pixels; here every tensor of the warp spans a few pixels at most,
+    and the sum and its clip are one int8 ``ADD`` with a fused ``RELU_N1_TO_1``
+    (:func:`_hat_of_half`; docs/deployment.md).
     """
     w, h = u.shape[0], v.shape[0]
-    src_u, src_v = _inverse_axis(u, a, tx), _inverse_axis(v, a, ty)  # H^-1 x
-    # displacement in pixels: pixel = ((X + 1) W - 1) / 2, so p_i - i = (X_src - X_i) W / 2
-    dv, du = (src_v - v) * (h / 2), (src_u - u) * (w / 2)
-    wy = _hat(dv.unsqueeze(-1) + (jy.unsqueeze(1) - jy))  # [B, H_out, H_in]
+    # half the displacement in pixels, (p_i - i) / 2 = (X_src - X_i) W / 4  (pixel = ((X + 1) W - 1) / 2)
+    hv, hu = _displacement(v, a, ty) * (h / 4), _displacement(u, a, tx) * (w / 4)
+    wy = _hat_of_half(hv.unsqueeze(-1) + (jy.unsqueeze(1) - jy) / 2)  # [B, H_out, H_in]
     # W_x^T built in place ([B, W_in, W_out]): no Transpose node in the graph
-    wx_t = _hat(du.unsqueeze(1) + (jx - jx.unsqueeze(1)))
+    wx_t = _hat_of_half(hu.unsqueeze(1) + (jx - jx.unsqueeze(1)) / 2)
     return wy.unsqueeze(1) @ img @ wx_t.unsqueeze(1)
 
 
-def _hat(d: torch.Tensor) -> torch.Tensor:
-    """``max(0, 1 - |d|)`` as ``1 - |clip(d, -1, 1)|``."""
-    return 1.0 - torch.abs(torch.nn.functional.hardtanh(d))
+def _hat_of_half(e: torch.Tensor) -> torch.Tensor:
+    """``max(0, 1 - |d|)`` from ``e = d / 2``, as ``relu(1 - 2 |clip(e, -1, 1)|)``.
+
+    The clip at +-1 is one fused ``RELU_N1_TO_1`` of the int8 ``ADD`` before it, but
+    8 bits hold +-1 only to about 0.004: clipped at ``|d| = 1``, every weight outside
+    the hat's support came out as 0.004 instead of 0, and 127 of them in a row added
+    up to a third of a pixel value (ResNet4 large, docs/deployment.md). Clipped at
+    ``|d| = 2`` they are about -1 before the ReLU, which makes them exactly 0.
+    """
+    return torch.relu(1.0 - 2.0 * torch.abs(torch.nn.functional.hardtanh(e)))
 
 
 class DeployNet(nn.Module):
@@ -116,7 +123,9 @@ class DeployNet(nn.Module):
         parts = inp.reshape(-1, 2, n)
         centred = parts - parts.mean(dim=2, keepdim=True)
         std = torch.sqrt((centred * centred).mean(dim=2, keepdim=True) * (n / (n - 1)))  # unbiased, as torch.std
-        return (centred / (std + 1e-3)).reshape(-1, 2 * c, r, r)
+        # a multiply by the reciprocal, not a divide: TFLite's int8 DIV of the 128 px patch by its std
+        # was off by more than the values themselves (docs/deployment.md); in float32 this is within an ulp or two of it
+        return (centred * (1.0 / (std + 1e-3))).reshape(-1, 2 * c, r, r)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         c = self.c
@@ -144,10 +153,20 @@ class DeployNet(nn.Module):
         return torch.cat([_column(a, zero, -1.0), _column(tx, zero), _column(ty, zero)], dim=1)
 
 
-def _inverse_axis(u: torch.Tensor, a: torch.Tensor | None, t: torch.Tensor | None) -> torch.Tensor:
-    """``(u - t) / a`` per pair, ``[B, N]`` (``[1, N]`` when the warp is the identity)."""
-    src = u.unsqueeze(0) if t is None else u - t[:, None]
-    return src if a is None else src / a[:, None]
+def _displacement(u: torch.Tensor, a: torch.Tensor | None, t: torch.Tensor | None) -> torch.Tensor:
+    """``H^-1 x - x`` per axis in normalised units: ``(u - t) / a - u = u (1/a - 1) - t/a``.
+
+    ``[B, N]``, or ``[B, 1]`` for a pure shift (the same for every pixel). Written
+    from the parameters, never from the coordinate ``(u - t) / a``: every tensor
+    here is small (the motion, not the patch).
+    """
+    if a is None:
+        if t is None:
+            raise DeployError("a warp between blocks needs a zoom or a shift")  # pragma: no cover  (k > 0 always has one)
+        return (t * -1.0)[:, None]  # a MUL, not a NEG (which the Edge TPU lacks)
+    inv = 1.0 / a
+    d = u * (inv - 1.0)[:, None]
+    return d if t is None else d - (t * inv)[:, None]
 
 
 def _plus(v: torch.Tensor | None, w: torch.Tensor) -> torch.Tensor:

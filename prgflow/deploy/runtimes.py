@@ -204,21 +204,15 @@ def tflite_runtime(model: LoadedModel, cfg: RuntimeConfig) -> Runner:
     return tflite_runner("tflite", fp32_tflite(model, cfg), cfg.threads)
 
 
-def _tflite_quantized(name: str, precision: str):
-    def factory(model: LoadedModel, cfg: RuntimeConfig) -> Runner:
-        from prgflow.deploy.quantize import QuantConfig, calibration_batches
-        from prgflow.deploy.tflite import quantize_tflite_int8, tflite_runner
+@RUNTIMES.register("tflite-int8")
+def tflite_int8_runtime(model: LoadedModel, cfg: RuntimeConfig) -> Runner:
+    """Full int8 (prgflow.deploy.tflite; optional extra prgflow[tflite]), calibrated as ``ort-int8``."""
+    from prgflow.deploy.quantize import QuantConfig, calibration_batches
+    from prgflow.deploy.tflite import quantize_tflite_int8, tflite_runner
 
-        path = os.path.join(workdir(cfg), f"{model.name}.b{cfg.static_batch}.{precision}.tflite")
-        if not os.path.exists(path):
-            qcfg = QuantConfig(source=cfg.calibration, gamma=model.gamma, n_pairs=cfg.calibration_pairs)
-            quantize_tflite_int8(fp32_tflite(model, cfg), path, calibration_batches(model.in_channels, qcfg), precision)
-        runner = tflite_runner(name, path, cfg.threads)
-        return dataclasses.replace(runner, notes=f"{runner.notes}, ai-edge-quantizer {precision}")
-
-    return factory
-
-
-# TFLite (optional extra prgflow[tflite]): full int8, and int8 blocks with an int16 warp (prgflow.deploy.tflite)
-RUNTIMES.add("tflite-int8", _tflite_quantized("tflite-int8", "int8"))
-RUNTIMES.add("tflite-int8x16", _tflite_quantized("tflite-int8x16", "int8x16"))
+    path = os.path.join(workdir(cfg), f"{model.name}.b{cfg.static_batch}.int8.tflite")
+    if not os.path.exists(path):
+        qcfg = QuantConfig(source=cfg.calibration, gamma=model.gamma, n_pairs=cfg.calibration_pairs)
+        quantize_tflite_int8(fp32_tflite(model, cfg), path, calibration_batches(model.in_channels, qcfg))
+    runner = tflite_runner("tflite-int8", path, cfg.threads)
+    return dataclasses.replace(runner, notes=f"{runner.notes}, ai-edge-quantizer a8w8")

@@ -1,11 +1,10 @@
 """TFLite export (optional extra ``tflite``: litert-torch, ai-edge-litert, ai-edge-quantizer).
 
 float32: ``litert_torch.convert`` of the deployment graph (static batch).
-int8: ai-edge-quantizer's static recipes, calibrated on training pairs with the
-range of every pair (:func:`global_min_max`): ``int8`` quantises every op, with
-int8 graph input and output as the Edge TPU compiler wants (:func:`io_types`);
-``int8x16`` keeps the blocks int8 and the warp glue int16.  Their accuracy is
-measured, not assumed: ``prgflow export MODEL --format tflite-int8|tflite-int8x16``
+int8: ai-edge-quantizer's static ``a8w8`` recipe (every op it can quantise, int8
+graph input and output as the Edge TPU compiler wants: :func:`io_types`),
+calibrated on training pairs with the range of every pair (:func:`global_min_max`).
+Its accuracy is measured, not assumed: ``prgflow export MODEL --format tflite-int8``
 prints the change on the frozen sets (docs/deployment.md).
 
 Convention: as :mod:`prgflow.deploy.runtimes` (``x`` float32 ``[B, 2C, 128, 128]``
@@ -62,18 +61,6 @@ def convert_tflite(net: nn.Module, path: str, in_channels: int, batch: int = 1, 
     return path
 
 
-# The precisions of ``quantize_tflite_int8``: which tensors get int8 and which int16 activations
-# (weights are int8 per channel in both).  "int8": every supported op (the Edge TPU's full-int8
-# file).  "int8x16": the blocks' tensors (convolutions, their regression heads) int8, the glue
-# between them (standardisation, warp composition, the sampling coordinates and hat weights in
-# pixels, the warp's matrix products) int16: a hat weight ``max(0, 1 - |p - j|)`` needs the
-# coordinate ``p`` to a few hundredths of a pixel over a 64-128 px range, which 8 bits cannot hold.
-PRECISIONS = ("int8", "int8x16")
-# litert-torch names each tensor after the module that made it; the blocks' tensors carry the
-# torch module path, the glue's only the deployment graph's.  Checked after quantising.
-_BLOCK_TENSORS = r".*torch\.nn\.modules.*"
-
-
 def global_min_max(old: dict, new: dict) -> dict:
     """Calibration update: the range of every sample seen so far.
 
@@ -86,31 +73,24 @@ def global_min_max(old: dict, new: dict) -> dict:
     return {"min": np.minimum(old["min"], new["min"]), "max": np.maximum(old["max"], new["max"])}
 
 
-def _recipe(precision: str):
+def _recipe():
     from ai_edge_quantizer import qtyping, recipe_manager
 
-    if precision not in PRECISIONS:
-        raise DeployError(f"unknown TFLite precision {precision!r}; choose one of {', '.join(PRECISIONS)}")
-    every = qtyping.TFLOperationName.ALL_SUPPORTED
     rm = recipe_manager.RecipeManager()
-    if precision == "int8":
-        rm.add_static_config(".*", every, activation_num_bits=8, weight_num_bits=8)
-    else:  # the later rule wins where both match
-        rm.add_static_config(".*", every, activation_num_bits=16, weight_num_bits=8)
-        rm.add_static_config(_BLOCK_TENSORS, every, activation_num_bits=8, weight_num_bits=8)
+    rm.add_static_config(".*", qtyping.TFLOperationName.ALL_SUPPORTED, activation_num_bits=8, weight_num_bits=8)
     return rm.get_quantization_recipe()
 
 
-def quantize_tflite_int8(fp32_path: str, out_path: str, batches: list[np.ndarray], precision: str = "int8") -> str:
-    """Static quantisation with ai-edge-quantizer, calibrated on ``batches`` with :func:`global_min_max`.
+def quantize_tflite_int8(fp32_path: str, out_path: str, batches: list[np.ndarray]) -> str:
+    """Static int8 (a8w8) with ai-edge-quantizer, calibrated on ``batches`` with :func:`global_min_max`.
 
-    ``precision`` is one of :data:`PRECISIONS`; the file keeps the fp32 file's static batch.
+    The file keeps the fp32 file's static batch.
     """
     _require()
     from ai_edge_litert.interpreter import Interpreter
     from ai_edge_quantizer import calibrator, quantizer, recipe_manager
 
-    quant_recipe = _recipe(precision)
+    quant_recipe = _recipe()
     interp = Interpreter(fp32_path)
     sig = interp.get_signature_list()
     key = next(iter(sig))
@@ -126,9 +106,6 @@ def quantize_tflite_int8(fp32_path: str, out_path: str, batches: list[np.ndarray
     q = quantizer.Quantizer(fp32_path)
     q.load_quantization_recipe(quant_recipe)
     q.quantize(calib.get_model_qsvs()).export_model(out_path, overwrite=True)
-    if precision == "int8x16" and "int8" not in op_output_types(out_path).get("CONV_2D", set()):
-        raise DeployError("the int8x16 recipe did not reach the convolutions (the converter's tensor names changed); "
-                          "use --format tflite-int8 or tflite")
     return out_path
 
 
@@ -139,8 +116,11 @@ def tflite_runner(name: str, path: str, threads: int):
 
     from prgflow.deploy.runtimes import Runner, in_static_batches
 
-    interp = Interpreter(path, num_threads=threads)
-    interp.allocate_tensors()
+    try:
+        interp = Interpreter(path, num_threads=threads)
+        interp.allocate_tensors()
+    except (RuntimeError, ValueError) as err:  # a kernel's own check, reported in our terms
+        raise DeployError(f"the LiteRT interpreter cannot load {path}: {err}") from None
     inp, out = interp.get_input_details()[0], interp.get_output_details()[0]
     b = int(inp["shape"][0])
 
