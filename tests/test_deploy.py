@@ -1,6 +1,5 @@
 """Deployment: separable warp vs grid_sample, export parity, int8, runtimes, Edge TPU check, benchmark."""
 
-import os
 import time
 
 import numpy as np
@@ -225,7 +224,6 @@ def test_sweep_networks_grow_as_specified():
         vanilla_ps1(0, 4)
 
 
-@pytest.mark.skipif(not os.environ.get("PRGFLOW_SLOW_TESTS"), reason="litert-torch conversion takes ~60 s; set PRGFLOW_SLOW_TESTS=1")
 def test_tflite_roundtrip(tmp_path):
     pytest.importorskip("litert_torch")
     from prgflow.deploy.tflite import convert_tflite, io_types, op_output_types, quantize_tflite_int8, tflite_ops, tflite_runner
@@ -246,7 +244,6 @@ def test_tflite_roundtrip(tmp_path):
     assert types["CONV_2D"] == {"int8"} and types["BATCH_MATMUL"] == {"int8"}
 
 
-@pytest.mark.skipif(not os.environ.get("PRGFLOW_SLOW_TESTS"), reason="litert-torch conversion takes ~60 s; set PRGFLOW_SLOW_TESTS=1")
 def test_tflite_int8_of_a_shipped_model_keeps_its_accuracy(tmp_path):
     """Full int8 (int8 warp included) within the issue's 0.3 px of float32 on gamma1 (it was +10 px)."""
     pytest.importorskip("litert_torch")
