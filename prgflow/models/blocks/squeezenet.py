@@ -5,9 +5,9 @@ The paper replaces each max-pool by a stride "in the previous convolutional
 block": here the fire module's expand convolutions take it.  (Until this was
 changed the 1x1 squeeze took it: a strided 1x1 convolution after the stride-2
 stem reads every fourth input row and column and nothing between, so about
-half the input pixels never reached the block's output, and SqueezeNet4 small
-never learnt translation; tests/test_models.py checks every block sees every
-pixel.)"""
+half the input pixels never reached the block's output; tests/test_models.py
+checks every block sees every pixel.  SqueezeNet4 small did not learn with
+our recipe before or after the change: docs/results/not_shipped/.)"""
 
 import torch
 from torch import nn
