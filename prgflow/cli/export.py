@@ -71,7 +71,11 @@ def run(args: argparse.Namespace) -> int:
             runners = [tflite_runner(n, p, os.cpu_count() or 1) for n, p in (("fp32", fp32), ("int8", final))]
             _print_accuracy_change(runners, model, args.accuracy_pairs, "the LiteRT interpreter")
     if args.edgetpu:
-        _print_edgetpu(report_from_tflite(model.name, tflite_ops(final)))
+        from prgflow.deploy.tflite import op_output_types
+
+        float_ops = tuple(sorted(op for op, types in op_output_types(final).items()
+                                 if "float32" in types and op not in ("DEQUANTIZE", "QUANTIZE")))
+        _print_edgetpu(report_from_tflite(model.name, tflite_ops(final), io_types(final), float_ops))
     return 0
 
 

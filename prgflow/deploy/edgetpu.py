@@ -89,6 +89,13 @@ def _is_depthwise(m, node, group: int) -> bool:
     return w is not None and len(w.dims) == 4 and w.dims[1] == 1 and w.dims[0] == group
 
 
-def report_from_tflite(model_name: str, ops: list[str]) -> EdgeTPUReport:
-    notes = () if "DEQUANTIZE" not in ops else ("float32 graph inputs/outputs (QUANTIZE/DEQUANTIZE at the edges)",)
-    return EdgeTPUReport(model_name, "tflite", unsupported_tflite(ops), notes)
+def report_from_tflite(model_name: str, ops: list[str], io: tuple[str, str] = ("int8", "int8"),
+                       float_ops: tuple[str, ...] = ()) -> EdgeTPUReport:
+    """``ops``: the file's builtin operators; ``io``: its input and output element types
+    (prgflow.deploy.tflite.io_types); ``float_ops``: operators left in float32 inside it."""
+    notes = []
+    if io != ("int8", "int8") and io != ("uint8", "uint8"):
+        notes.append(f"graph input {io[0]}, output {io[1]}: the compiler wants 8-bit integers at both ends")
+    if float_ops:
+        notes.append(f"left in float32 inside the file (a DEQUANTIZE/QUANTIZE pair around each): {', '.join(float_ops)}")
+    return EdgeTPUReport(model_name, "tflite", unsupported_tflite(ops), tuple(notes))

@@ -170,8 +170,8 @@ def op_output_types(path: str) -> dict[str, set[str]]:
 
 
 def tflite_ops(path: str) -> list[str]:
-    """Builtin operator names of a ``.tflite`` file."""
+    """Builtin operator names of a ``.tflite`` file, one entry per operator (sorted)."""
     _require()
     from ai_edge_litert.interpreter import Interpreter
 
-    return sorted({d["op_name"] for d in Interpreter(path)._get_ops_details()})
+    return sorted(d["op_name"] for d in Interpreter(path)._get_ops_details())
