@@ -226,7 +226,8 @@ def test_sweep_networks_grow_as_specified():
 
 def test_tflite_roundtrip(tmp_path):
     pytest.importorskip("litert_torch")
-    from prgflow.deploy.tflite import convert_tflite, io_types, op_output_types, quantize_tflite_int8, tflite_ops, tflite_runner
+    from prgflow.deploy.tflite import (compare_tensors, convert_tflite, io_types, op_output_types, quantize_tflite_int8,
+                                       tflite_ops, tflite_runner)
 
     net = tiny(warps="Tx1,Sx1")
     path = convert_tflite(net, str(tmp_path / "m.tflite"), 1, batch=1)  # checks parity itself
@@ -242,6 +243,11 @@ def test_tflite_roundtrip(tmp_path):
     # int8 all through the warp: the convolutions and the warp's matrix products
     types = op_output_types(q)
     assert types["CONV_2D"] == {"int8"} and types["BATCH_MATMUL"] == {"int8"}
+    # the per-operator comparison: every op has its float32 twin, the input's copy is exact to a quantum
+    rows = compare_tensors(path, q, x[:1])
+    assert {"CONV_2D", "BATCH_MATMUL", "FULLY_CONNECTED"} <= {r["op"] for r in rows}
+    assert all(np.isfinite(r["max_abs_error"]) for r in rows)
+    assert rows[0]["max_abs_error"] <= rows[0]["scale"]  # the first op moves the int8 input: one rounding at most
 
 
 def test_tflite_int8_of_a_shipped_model_keeps_its_accuracy(tmp_path):

@@ -27,6 +27,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--accuracy-runtime", choices=("onnxruntime", "openvino"), default="onnxruntime",
                    help="runtime that runs both graphs for the accuracy change (openvino: the optional extra)")
     p.add_argument("--edgetpu", action="store_true", help="list the operators an Edge TPU would not run")
+    p.add_argument("--tensor-report", default="", metavar="CSV",
+                   help="tflite-int8: every operator's int8 output against float32 on one calibration pair, as CSV")
     p.set_defaults(func=run)
 
 
@@ -67,6 +69,8 @@ def run(args: argparse.Namespace) -> int:
 
         final = quantize_tflite_int8(fp32, out, calibration_batches(model.in_channels, _quant_config(args, model)))
         print(f"wrote {final} (int8 weights and activations; graph input {io_types(final)[0]}, output {io_types(final)[1]})")
+        if args.tensor_report:
+            _write_tensor_report(args.tensor_report, fp32, final, model, args)
         if args.accuracy_pairs > 0:
             runners = [tflite_runner(n, p, os.cpu_count() or 1) for n, p in (("fp32", fp32), ("int8", final))]
             _print_accuracy_change(runners, model, args.accuracy_pairs, "the LiteRT interpreter")
@@ -77,6 +81,23 @@ def run(args: argparse.Namespace) -> int:
                                  if "float32" in types and op not in ("DEQUANTIZE", "QUANTIZE")))
         _print_edgetpu(report_from_tflite(model.name, tflite_ops(final), io_types(final), float_ops))
     return 0
+
+
+def _write_tensor_report(path: str, fp32: str, int8: str, model, args: argparse.Namespace) -> None:
+    import dataclasses
+
+    from prgflow.deploy.quantize import calibration_batches
+    from prgflow.deploy.tflite import compare_tensors
+    from prgflow.io_utils import write_text_atomic
+
+    one_pair = dataclasses.replace(_quant_config(args, model), n_pairs=1, batch=1, seed=12345)  # not a calibration pair
+    rows = compare_tensors(fp32, int8, calibration_batches(model.in_channels, one_pair)[0][:1])
+    lines = ["op,tensor,dtype,scale,fp32_max_abs,max_abs_error"]
+    lines += [f'{r["op"]},"{r["tensor"]}",{r["dtype"]},{r["scale"]:.6g},{r["fp32_max_abs"]:.6g},{r["max_abs_error"]:.6g}' for r in rows]
+    write_text_atomic(path, "\n".join(lines) + "\n")
+    worst = max(rows, key=lambda r: r["max_abs_error"] / (r["fp32_max_abs"] + 1e-12), default=None)
+    print(f"wrote {path}: {len(rows)} operators" + (f"; largest relative error {worst['max_abs_error'] / (worst['fp32_max_abs'] + 1e-12):.2f} "
+                                                     f"at {worst['op']} {worst['tensor']}" if worst else ""))
 
 
 def _int8_onnx(args: argparse.Namespace, model, fp32: str, out: str) -> str:

@@ -156,6 +156,51 @@ def io_types(path: str) -> tuple[str, str]:
     return tuple(np.dtype(d[0]["dtype"]).name for d in (interp.get_input_details(), interp.get_output_details()))
 
 
+def compare_tensors(fp32_path: str, int8_path: str, x: np.ndarray) -> list[dict]:
+    """Every operator's output in the int8 file against the same tensor of the fp32 file, on one input.
+
+    ``x``: one static batch, float32 ``[B, 2C, 128, 128]`` in [0, 1]. Rows in the
+    int8 file's execution order: ``op``, ``tensor`` (the converter's name, shared by
+    both files), ``dtype``, ``scale`` (0 for float), ``fp32_max_abs`` and
+    ``max_abs_error`` (the int8 value dequantised). The first row whose error is
+    large against its values is where the quantised graph goes wrong
+    (docs/deployment.md found the calibration and the warp this way). Operators
+    the quantiser added (QUANTIZE, DEQUANTIZE) have no fp32 twin and are left out.
+    """
+    _require()
+    from ai_edge_litert.interpreter import Interpreter
+
+    def run(path: str) -> tuple[Interpreter, dict[str, np.ndarray]]:
+        interp = Interpreter(path, experimental_preserve_all_tensors=True)
+        interp.allocate_tensors()
+        detail = interp.get_input_details()[0]
+        interp.set_tensor(detail["index"], _to_input(x, detail))
+        interp.invoke()
+        values = {}
+        for t in interp.get_tensor_details():
+            try:
+                v = interp.get_tensor(t["index"])
+            except ValueError:  # a tensor the interpreter did not keep (weights are kept, scratch is not)
+                continue
+            values[t["name"]] = _from_output(np.asarray(v), t) if t["quantization"][0] else np.asarray(v, np.float64)
+        return interp, values
+
+    _, ref = run(fp32_path)
+    q_interp, got = run(int8_path)
+    tensors = {t["index"]: t for t in q_interp.get_tensor_details()}
+    rows = []
+    for op in q_interp._get_ops_details():
+        for i in op["outputs"]:
+            t = tensors.get(i)
+            if t is None or t["name"] not in ref or t["name"] not in got or ref[t["name"]].shape != got[t["name"]].shape:
+                continue
+            a, b = ref[t["name"]].astype(np.float64), got[t["name"]]
+            rows.append(dict(op=op["op_name"], tensor=t["name"], dtype=np.dtype(t["dtype"]).name,
+                             scale=float(t["quantization"][0]), fp32_max_abs=float(np.abs(a).max()),
+                             max_abs_error=float(np.abs(a - b).max())))
+    return rows
+
+
 def op_output_types(path: str) -> dict[str, set[str]]:
     """Builtin operator name -> element types of its outputs, over a ``.tflite`` file."""
     _require()
