@@ -116,6 +116,23 @@ def test_calibration_reader_draws_training_pairs():
         calibration_batches(1, QuantConfig(n_pairs=0))
 
 
+def test_int8_float_head_leaves_the_regression_outputs_unquantised(tmp_path):
+    import onnx
+
+    net = tiny()
+    fp32 = str(tmp_path / "m.onnx")
+    export_onnx(net, fp32, 1)
+    q = quantize_model(fp32, 1, QuantConfig(n_pairs=16, batch=16, float_head=True), str(tmp_path / "m.int8.onnx"))
+    g = onnx.load(q).graph
+    dequantised = {o for n in g.node if n.op_type == "DequantizeLinear" for o in n.output}
+    gemms = {n.name: n for n in g.node if n.op_type == "Gemm"}
+    heads = [n for name, n in gemms.items() if "/fc2/" in name]
+    others = [n for name, n in gemms.items() if "/fc2/" not in name]
+    assert heads and others
+    assert not any(set(n.input) & dequantised for n in heads)  # fp32 in, fp32 weights
+    assert all(set(n.input) & dequantised for n in others)  # fc1 still int8 (QDQ around it)
+
+
 def test_int8_is_per_channel_qdq_and_close_to_fp32(tmp_path):
     import onnx
 

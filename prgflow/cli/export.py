@@ -21,6 +21,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--calibration-pairs", type=int, default=256)
     p.add_argument("--calibration-gamma", choices=("gamma1", "gamma2"), default="",
                    help="warp range of the calibration pairs (default: the one the model was trained on)")
+    p.add_argument("--float-head", action="store_true",
+                   help="onnx-int8: keep each block's regression output layer (fc2) in float32")
     p.add_argument("--calibration-method", choices=("minmax", "entropy", "percentile"), default="minmax",
                    help="how ONNX Runtime sets each activation's int8 range")
     p.add_argument("--accuracy-pairs", type=int, default=1000, help="pairs per frozen set for the int8 accuracy change (0: skip)")
@@ -135,7 +137,8 @@ def _quant_config(args: argparse.Namespace, model):
     from prgflow.deploy.quantize import QuantConfig
 
     return QuantConfig(quant_format=args.quant_format, source=args.calibration, gamma=args.calibration_gamma or model.gamma,
-                       n_pairs=args.calibration_pairs, calibrate_method=args.calibration_method)
+                       n_pairs=args.calibration_pairs, calibrate_method=args.calibration_method,
+                       float_head=getattr(args, "float_head", False))
 
 
 def _print_edgetpu(rep) -> None:

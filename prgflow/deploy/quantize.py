@@ -42,11 +42,15 @@ class QuantConfig:
     n_pairs: int = 256
     batch: int = 32
     seed: int = 7
+    # keep each block's last linear layer (RegressionHead.fc2: hidden -> 1-3 warp parameters) in float32:
+    # a few hundred multiply-adds a block, and the int8 rounding of the regression output itself
+    float_head: bool = False
 
     def describe(self) -> str:
         return (f"onnxruntime static int8, {self.quant_format.upper()}, act {self.activation_type}, weights "
                 f"{self.weight_type} per-{'channel' if self.per_channel else 'tensor'}, {self.calibrate_method} "
-                f"calibration on {self.n_pairs} {self.gamma} pairs of {self.source}, ops {','.join(self.op_types)}")
+                f"calibration on {self.n_pairs} {self.gamma} pairs of {self.source}, ops {','.join(self.op_types)}"
+                + (", regression outputs (fc2) float32" if self.float_head else ""))
 
 
 def calibration_batches(in_channels: int, cfg: QuantConfig) -> list[np.ndarray]:
@@ -83,6 +87,16 @@ class PairCalibrationReader:
         self._it = iter(self.batches)
 
 
+def head_nodes(onnx_path: str) -> list[str]:
+    """Names of the blocks' regression-output Gemms (the exporter names them after ``RegressionHead.fc2``)."""
+    import onnx
+
+    names = [n.name for n in onnx.load(onnx_path).graph.node if n.op_type == "Gemm" and "/fc2/" in n.name]
+    if not names:
+        raise DeployError(f"no regression-head Gemm (fc2) in {onnx_path}; quantise without float_head")
+    return names
+
+
 def quantize_model(fp32_path: str, in_channels: int, cfg: QuantConfig, out_path: str) -> str:
     """Quantise the ONNX graph at ``fp32_path``; returns ``out_path``."""
     import onnxruntime as ort
@@ -106,12 +120,13 @@ def quantize_model(fp32_path: str, in_channels: int, cfg: QuantConfig, out_path:
     reader = PairCalibrationReader(graph_input.name, batches)
     with atomic_path(out_path + ".pre.onnx") as pre, atomic_path(out_path) as tmp:
         quant_pre_process(fp32_path, pre, skip_symbolic_shape=False)  # shape inference + BN folding, as ORT recommends
+        float_nodes = head_nodes(pre) if cfg.float_head else []
         quantize_static(
             pre, tmp, reader,
             quant_format=QuantFormat.QDQ if cfg.quant_format == "qdq" else QuantFormat.QOperator,
             op_types_to_quantize=list(cfg.op_types), per_channel=cfg.per_channel,
             activation_type=qtype[cfg.activation_type], weight_type=qtype[cfg.weight_type],
-            calibrate_method=method[cfg.calibrate_method],
+            calibrate_method=method[cfg.calibrate_method], nodes_to_exclude=float_nodes,
             extra_options={"ActivationSymmetric": cfg.activation_type == "int8", "WeightSymmetric": True},
         )
     if os.path.exists(out_path + ".pre.onnx"):
