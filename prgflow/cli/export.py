@@ -30,7 +30,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="runtime that runs both graphs for the accuracy change (openvino: the optional extra)")
     p.add_argument("--edgetpu", action="store_true", help="list the operators an Edge TPU would not run")
     p.add_argument("--tensor-report", default="", metavar="CSV",
-                   help="tflite-int8: every operator's int8 output against float32 on one calibration pair, as CSV")
+                   help="tflite-int8: every operator's int8 output against float32 on one training-distribution pair (not a calibration one), as CSV")
     p.set_defaults(func=run)
 
 
@@ -77,11 +77,9 @@ def run(args: argparse.Namespace) -> int:
             runners = [tflite_runner(n, p, os.cpu_count() or 1) for n, p in (("fp32", fp32), ("int8", final))]
             _print_accuracy_change(runners, model, args.accuracy_pairs, "the LiteRT interpreter")
     if args.edgetpu:
-        from prgflow.deploy.tflite import op_output_types
+        from prgflow.deploy.tflite import float32_ops
 
-        float_ops = tuple(sorted(op for op, types in op_output_types(final).items()
-                                 if "float32" in types and op not in ("DEQUANTIZE", "QUANTIZE")))
-        _print_edgetpu(report_from_tflite(model.name, tflite_ops(final), io_types(final), float_ops))
+        _print_edgetpu(report_from_tflite(model.name, tflite_ops(final), io_types(final), float32_ops(final)))
     return 0
 
 
@@ -138,7 +136,7 @@ def _quant_config(args: argparse.Namespace, model):
 
     return QuantConfig(quant_format=args.quant_format, source=args.calibration, gamma=args.calibration_gamma or model.gamma,
                        n_pairs=args.calibration_pairs, calibrate_method=args.calibration_method,
-                       float_head=getattr(args, "float_head", False))
+                       float_head=args.float_head)
 
 
 def _print_edgetpu(rep) -> None:

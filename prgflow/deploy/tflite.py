@@ -73,14 +73,6 @@ def global_min_max(old: dict, new: dict) -> dict:
     return {"min": np.minimum(old["min"], new["min"]), "max": np.maximum(old["max"], new["max"])}
 
 
-def _recipe():
-    from ai_edge_quantizer import qtyping, recipe_manager
-
-    rm = recipe_manager.RecipeManager()
-    rm.add_static_config(".*", qtyping.TFLOperationName.ALL_SUPPORTED, activation_num_bits=8, weight_num_bits=8)
-    return rm.get_quantization_recipe()
-
-
 def quantize_tflite_int8(fp32_path: str, out_path: str, batches: list[np.ndarray]) -> str:
     """Static int8 (a8w8) with ai-edge-quantizer, calibrated on ``batches`` with :func:`global_min_max`.
 
@@ -88,9 +80,9 @@ def quantize_tflite_int8(fp32_path: str, out_path: str, batches: list[np.ndarray
     """
     _require()
     from ai_edge_litert.interpreter import Interpreter
-    from ai_edge_quantizer import calibrator, quantizer, recipe_manager
+    from ai_edge_quantizer import calibrator, quantizer, recipe, recipe_manager
 
-    quant_recipe = _recipe()
+    quant_recipe = recipe.static_wi8_ai8()
     interp = Interpreter(fp32_path)
     sig = interp.get_signature_list()
     key = next(iter(sig))
@@ -212,6 +204,12 @@ def op_output_types(path: str) -> dict[str, set[str]]:
     for op in interp._get_ops_details():
         out.setdefault(op["op_name"], set()).update(dtypes[i] for i in op["outputs"] if i in dtypes)
     return out
+
+
+def float32_ops(path: str) -> tuple[str, ...]:
+    """Operators a quantised file still runs in float32 (the DEQUANTIZE/QUANTIZE pairs around them not counted)."""
+    return tuple(sorted(op for op, types in op_output_types(path).items()
+                        if "float32" in types and op not in ("DEQUANTIZE", "QUANTIZE")))
 
 
 def tflite_ops(path: str) -> list[str]:
