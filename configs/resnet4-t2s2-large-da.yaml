@@ -1,8 +1,13 @@
-# Fine-tune of the shipped resnet4-t2s2-large with the paper's photometric DA (strength 1),
-# warm-started from the shipped weights (trained by configs/resnet4-t2s2-large.yaml):
-#   prgflow train configs/resnet4-t2s2-large.yaml
-#   prgflow train configs/resnet4-t2s2-large-da.yaml            (add --resume to continue)
-# Why: trained without DA, the network's zoom collapses on DA pairs (37.9 px median).
+# Shipped model resnet4-t2s2-large-da: re-train it from scratch, every stage in order, with
+#   prgflow train configs/resnet4-t2s2-large-da.yaml
+# (--resume continues after any stop; --set max_minutes=N gives each invocation a time budget),
+# then ship it with: prgflow publish runs/resnet4-t2s2-large-da/stage-2 resnet4-t2s2-large-da
+# Stage 2 fine-tunes the 5,000-step ResNet4 large (stage 1 of configs/resnet4-t2s2-large.yaml)
+# with the paper's data augmentation (da_strength 1).
+# This is the recipe that made the shipped weights, on the embedded corpus (train split photographs
+# + procedural images) on a 2-core CPU: the base run, then each continuation stage, warm-started from
+# the previous stage's best weights (prgflow.training.recipe).
+# With a GPU, raise max_steps (the paper trained 100 COCO epochs).
 arch: resnet
 size: large
 warps: "Tx2,Sx2"
@@ -10,18 +15,19 @@ grey: true
 source: "embedded:train+procedural"
 val_source: "procedural-val"
 gamma: gamma1
-da_strength: 1.0
+da_strength: 0.0
 batch_size: 32
-lr: 0.0003
+lr: 0.0005
 lr_schedule: cosine
-warmup_steps: 100
+warmup_steps: 300
 steps_per_epoch: 500
-max_steps: 2000
-max_minutes: 28
-early_stopping_patience: 3000
+max_steps: 5000
+max_minutes: 0
+early_stopping_patience: 1000
 checkpoint_every: 100
 log_every: 20
-seed: 1
-threads: 2
-init_from: prgflow/pretrained/resnet4-t2s2-large/model.safetensors
+seed: 0
+threads: 1
 out_dir: runs/resnet4-t2s2-large-da
+stages:
+  - {da_strength: 1.0, lr: 0.0003, warmup_steps: 100, max_steps: 2000, early_stopping_patience: 3000, seed: 1}

@@ -1,7 +1,11 @@
-# Shipped model resnet4-t2s2-large: re-train from scratch with
-#   prgflow train configs/resnet4-t2s2-large.yaml            (add --resume to continue)
-# Trained here on the embedded corpus (train split photographs + procedural images)
-# on a 2-core CPU; with a GPU, raise max_steps (the paper trained 100 COCO epochs).
+# Shipped model resnet4-t2s2-large: re-train it from scratch, every stage in order, with
+#   prgflow train configs/resnet4-t2s2-large.yaml
+# (--resume continues after any stop; --set max_minutes=N gives each invocation a time budget),
+# then ship it with: prgflow publish runs/resnet4-t2s2-large/stage-4 resnet4-t2s2-large
+# This is the recipe that made the shipped weights, on the embedded corpus (train split photographs
+# + procedural images) on a 2-core CPU: the base run, then each continuation stage, warm-started from
+# the previous stage's best weights (prgflow.training.recipe).
+# With a GPU, raise max_steps (the paper trained 100 COCO epochs).
 arch: resnet
 size: large
 warps: "Tx2,Sx2"
@@ -16,10 +20,14 @@ lr_schedule: cosine
 warmup_steps: 300
 steps_per_epoch: 500
 max_steps: 5000
-max_minutes: 72
+max_minutes: 0
 early_stopping_patience: 1000
 checkpoint_every: 100
 log_every: 20
 seed: 0
 threads: 1
 out_dir: runs/resnet4-t2s2-large
+stages:
+  - {lr: 0.0003, warmup_steps: 100, max_steps: 7000, early_stopping_patience: 100000}
+  - {lr: 0.0002, warmup_steps: 100, max_steps: 5000, early_stopping_patience: 100000, checkpoint_every: 250, seed: 3}
+  - {lr: 0.0002, warmup_steps: 100, max_steps: 7000, early_stopping_patience: 100000, checkpoint_every: 250, seed: 4}

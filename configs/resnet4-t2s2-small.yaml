@@ -1,7 +1,12 @@
-# Shipped model resnet4-t2s2-small: re-train from scratch with
-#   prgflow train configs/resnet4-t2s2-small.yaml            (add --resume to continue)
-# Trained here on the embedded corpus (train split photographs + procedural images)
-# on a 2-core CPU; with a GPU, raise max_steps (the paper trained 100 COCO epochs).
+# Shipped model resnet4-t2s2-small: re-train it from scratch, every stage in order, with
+#   prgflow train configs/resnet4-t2s2-small.yaml
+# (--resume continues after any stop; --set max_minutes=N gives each invocation a time budget),
+# then ship it with: prgflow publish runs/resnet4-t2s2-small/stage-3 resnet4-t2s2-small
+# This is the recipe that made the shipped weights, on the embedded corpus (train split photographs
+# + procedural images) on a 2-core CPU: the base run, then each continuation stage, warm-started from
+# the previous stage's best weights (prgflow.training.recipe).
+# stop_at_step: where a time budget ended that run (its learning-rate schedule spans max_steps).
+# With a GPU, raise max_steps (the paper trained 100 COCO epochs).
 arch: resnet
 size: small
 warps: "Tx2,Sx2"
@@ -16,10 +21,13 @@ lr_schedule: cosine
 warmup_steps: 300
 steps_per_epoch: 500
 max_steps: 3000
-max_minutes: 16
+max_minutes: 0
 early_stopping_patience: 1000
 checkpoint_every: 100
 log_every: 20
 seed: 0
 threads: 1
 out_dir: runs/resnet4-t2s2-small
+stages:
+  - {lr: 0.0003, warmup_steps: 100, max_steps: 5000, stop_at_step: 4502, early_stopping_patience: 100000}
+  - {lr: 0.0003, warmup_steps: 100, max_steps: 23000, early_stopping_patience: 100000, checkpoint_every: 250}

@@ -1,28 +1,35 @@
-# Shipped model vanilla4-t2s2-large-gamma2: re-train from scratch with
-#   prgflow train configs/vanilla4-t2s2-large-gamma2.yaml            (add --resume to continue)
-# Trained here on the embedded corpus (train split photographs + procedural images)
-# on a 2-core CPU; with a GPU, raise max_steps (the paper trained 100 COCO epochs).
-# Curriculum: warm-started from the shipped gamma1 model (configs/vanilla4-t2s2-large.yaml),
-# then trained on gamma2's larger warps.
+# Shipped model vanilla4-t2s2-large-gamma2: re-train it from scratch, every stage in order, with
+#   prgflow train configs/vanilla4-t2s2-large-gamma2.yaml
+# (--resume continues after any stop; --set max_minutes=N gives each invocation a time budget),
+# then ship it with: prgflow publish runs/vanilla4-t2s2-large-gamma2/stage-2 vanilla4-t2s2-large-gamma2
+# Curriculum: stage 1 is VanillaNet4 large on gamma1 (configs/vanilla4-t2s2-large.yaml), stage 2
+# trains it on gamma2's larger warps.
+# This is the recipe that made the shipped weights, on the embedded corpus (train split photographs
+# + procedural images) on a 2-core CPU: the base run, then each continuation stage, warm-started from
+# the previous stage's best weights (prgflow.training.recipe).
+# stop_at_step: where a time budget ended that run (its learning-rate schedule spans max_steps).
+# With a GPU, raise max_steps (the paper trained 100 COCO epochs).
 arch: vanilla
 size: large
 warps: "Tx2,Sx2"
 grey: true
 source: "embedded:train+procedural"
 val_source: "procedural-val"
-gamma: gamma2
+gamma: gamma1
 da_strength: 0.0
 batch_size: 32
-lr: 0.0003
+lr: 0.0005
 lr_schedule: cosine
-warmup_steps: 100
+warmup_steps: 300
 steps_per_epoch: 500
-max_steps: 11000
-max_minutes: 110
+max_steps: 2000
+max_minutes: 0
 early_stopping_patience: 1000
 checkpoint_every: 100
 log_every: 20
-seed: 1
+seed: 0
 threads: 1
-init_from: prgflow/pretrained/vanilla4-t2s2-large/model.safetensors
+stop_at_step: 1828
 out_dir: runs/vanilla4-t2s2-large-gamma2
+stages:
+  - {gamma: gamma2, lr: 0.0003, warmup_steps: 100, max_steps: 11000, stop_at_step: 10305, seed: 1}

@@ -1,7 +1,11 @@
-# Shipped model vanilla4-t2s2-large: re-train from scratch with
-#   prgflow train configs/vanilla4-t2s2-large.yaml            (add --resume to continue)
-# Trained here on the embedded corpus (train split photographs + procedural images)
-# on a 2-core CPU; with a GPU, raise max_steps (the paper trained 100 COCO epochs).
+# Shipped model vanilla4-t2s2-large: re-train it from scratch, every stage in order, with
+#   prgflow train configs/vanilla4-t2s2-large.yaml
+# (--resume continues after any stop; --set max_minutes=N gives each invocation a time budget),
+# then ship it with: prgflow publish runs/vanilla4-t2s2-large vanilla4-t2s2-large
+# This is the recipe that made the shipped weights, on the embedded corpus (train split photographs
+# + procedural images) on a 2-core CPU: the base run.
+# stop_at_step: where a time budget ended that run (its learning-rate schedule spans max_steps).
+# With a GPU, raise max_steps (the paper trained 100 COCO epochs).
 arch: vanilla
 size: large
 warps: "Tx2,Sx2"
@@ -16,10 +20,11 @@ lr_schedule: cosine
 warmup_steps: 300
 steps_per_epoch: 500
 max_steps: 2000
-max_minutes: 15
+max_minutes: 0
 early_stopping_patience: 1000
 checkpoint_every: 100
 log_every: 20
 seed: 0
 threads: 1
+stop_at_step: 1828
 out_dir: runs/vanilla4-t2s2-large

@@ -132,6 +132,33 @@ def test_ic_block_sees_p1_warped_by_current_estimate():
     assert abs(cols.mean().item() - (43.5 + 10.0)) < 0.6
 
 
+def test_detach_warps_stops_the_later_losses_at_the_warp():
+    """With ``detach_warps`` block 1's weights get no gradient from block 2's increment (which
+    depends on block 1 only through the warp of block 2's input); without it they do.  The
+    forward pass is the same either way."""
+    torch.manual_seed(0)
+    model = create_model("vanilla", "small", "Tx1,Tx1")
+    with torch.no_grad():
+        for mod in model.modules():
+            if isinstance(mod, torch.nn.Linear):
+                mod.weight.normal_(0, 0.002)  # small increments: the warped patch stays in view
+    texture = torch.nn.functional.avg_pool2d(torch.rand(2, 1, 136, 136), 9, stride=1)
+    x = torch.cat([texture, torch.roll(texture, 3, dims=-1)], dim=1)
+    head1 = model.blocks[0][-1].fc2
+    grad, out = {}, {}
+    model.train()
+    for detach in (False, True):
+        model.detach_warps = detach
+        model.zero_grad()
+        preds = model(x)
+        out[detach] = preds[1].detach()
+        (preds[1] - preds[0]).sum().backward()  # translations compose by addition: block 2's increment
+        grad[detach] = head1.weight.grad.abs().sum().item()
+    assert grad[False] > 0
+    assert grad[True] == 0
+    assert torch.equal(out[False], out[True])
+
+
 @pytest.mark.parametrize("spec", ["Tx2,Sx2", "T2S2", "PSx4", "Sx1,Tx1", "PS1"])
 def test_warp_strings(spec):
     kinds = parse_warps(spec)

@@ -1,5 +1,9 @@
 """``prgflow train CONFIG.yaml``: train a network (``--resume`` continues exactly).
 
+A config with ``stages:`` is a recipe: the base run, then each continuation stage warm-started
+from the previous stage's best weights (``prgflow.training.recipe``); the shipped models' configs
+are recipes, so ``prgflow train configs/NAME.yaml`` re-trains NAME from scratch.
+
 Several GPUs or machines: ``torchrun --nproc-per-node N -m prgflow.cli.main train CONFIG.yaml``
 (PyTorch DistributedDataParallel; gloo on CPU, nccl on CUDA).
 """
@@ -19,6 +23,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out-dir", help="override out_dir")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override any option, e.g. --set lr=3e-4 --set max_steps=2000 (YAML values)")
+    p.add_argument("--stages", type=int, metavar="K",
+                   help="run only the first K stages of a recipe (1: the base run alone)")
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=run)
 
@@ -35,14 +41,33 @@ def parse_overrides(items: list[str]) -> dict:
     return out
 
 
+def _report(n_stages: int):
+    def report(k: int, cfg, state: dict | None) -> None:
+        label = f"stage {k}/{n_stages}: " if n_stages > 1 else ""
+        if state is None:
+            print(f"{label}already finished in {cfg.out_dir}; skipped")
+            return
+        end = "finished" if state["finished"] else "budget reached; --resume continues"
+        print(f"{label}stopped at step {state['step']} ({end}); best validation E_scale+E_trans "
+              f"{state['best_val']:.2f} px at step {state['best_step']}; out: {cfg.out_dir}")
+
+    return report
+
+
 def run(args: argparse.Namespace) -> int:
-    from prgflow.training import load_config, train
+    from prgflow.errors import ConfigError
+    from prgflow.training import train
+    from prgflow.training.recipe import load_recipe, run_recipe
 
     overrides = parse_overrides(args.set)
     if args.out_dir:
         overrides["out_dir"] = args.out_dir
-    cfg = load_config(args.config, overrides)
-    state = train(cfg, resume=args.resume, progress=not args.no_progress)
-    print(f"stopped at step {state['step']} ({'finished' if state['finished'] else 'budget reached; --resume continues'}); "
-          f"best validation E_scale+E_trans {state['best_val']:.2f} px at step {state['best_step']}; out: {cfg.out_dir}")
+    cfgs = load_recipe(args.config, overrides)
+    if args.stages is not None:
+        if not 1 <= args.stages <= len(cfgs):
+            raise ConfigError(f"--stages must be between 1 and {len(cfgs)} (the recipe's stages), not {args.stages}")
+        cfgs = cfgs[: args.stages]
+    states = run_recipe(cfgs, train, resume=args.resume, progress=not args.no_progress, report=_report(len(cfgs)))
+    if len(cfgs) > 1 and len(states) == len(cfgs) and states[-1].get("finished"):
+        print(f"all {len(cfgs)} stages done; ship the last with: prgflow publish {cfgs[-1].out_dir} NAME")
     return 0

@@ -53,6 +53,10 @@ class PRGFlowNet(nn.Module):
         self.resolution = int(resolution)
         self.with_yaw = "Y" in kinds
         self.n_out = 4 if self.with_yaw else 3
+        # training only: warp each block's input with the composed warp detached from the graph, so
+        # a block's weights get no gradient from the later blocks' losses through the image warp
+        # (IC-STN back-propagates through it; a thin SqueezeNet stack diverges that way here)
+        self.detach_warps = False
 
     def _vector(self, h: torch.Tensor) -> torch.Tensor:
         # least-squares projection onto the (pseudo-)similarity (prgflow.geometry.warps)
@@ -88,7 +92,8 @@ class PRGFlowNet(nn.Module):
         preds = []
         for k, (kind, block) in enumerate(zip(self.kinds, self.blocks)):
             if self.inverse_compositional and k > 0:
-                p1_warped, _ = warp_image(p1, self._patch_warp(h), affine=True)
+                h_in = h.detach() if self.detach_warps and self.training else h
+                p1_warped, _ = warp_image(p1, self._patch_warp(h_in), affine=True)
                 inp = torch.cat([p1_warped, p2], dim=1)
             else:
                 inp = x

@@ -41,11 +41,17 @@ class TrainConfig:
     grad_clip: float = 0.0
     loss: str = "supervised"  # supervised L2, or a photometric shorthand (prgflow.losses)
     block_loss_weight: float = 0.5  # weight of intermediate blocks' losses (final block: 1)
+    # stop the gradient at each block's input warp: a block learns from its own loss only, not from
+    # the later blocks' losses through the warps it sets (prgflow.models.stack; training only)
+    detach_warps: bool = False
     # the schedule
     steps_per_epoch: int = 500
     epochs: int = 100
     max_steps: int = 0  # 0 = epochs * steps_per_epoch
     max_minutes: float = 0.0  # wall-clock budget for this invocation (0 = none)
+    # end the run at this step while the schedule still spans max_steps (0 = run to max_steps): how a
+    # recipe reproduces a shipped run that a time budget stopped early (prgflow.training.recipe)
+    stop_at_step: int = 0
     early_stopping_patience: int = 10  # epochs without validation improvement
     checkpoint_every: int = 100  # steps
     log_every: int = 20
@@ -64,7 +70,13 @@ class TrainConfig:
 
     @property
     def total_steps(self) -> int:
+        """The schedule's length (the learning-rate schedule spans it)."""
         return self.max_steps or self.epochs * self.steps_per_epoch
+
+    @property
+    def end_step(self) -> int:
+        """The step this run ends at: ``stop_at_step`` when set, else the schedule's end."""
+        return min(self.stop_at_step, self.total_steps) if self.stop_at_step > 0 else self.total_steps
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
@@ -84,10 +96,12 @@ def config_from_dict(d: dict) -> TrainConfig:
     check_resolution(cfg.resolution)
     if cfg.batch_size < 1 or cfg.steps_per_epoch < 1:
         raise ConfigError("batch_size and steps_per_epoch must be positive")
+    if cfg.stop_at_step < 0:
+        raise ConfigError(f"stop_at_step must be 0 (off) or a step, not {cfg.stop_at_step}")
     return cfg
 
 
-def load_config(path: str, overrides: dict | None = None) -> TrainConfig:
+def read_yaml_mapping(path: str) -> dict:
     if not os.path.isfile(path):
         raise ConfigError(f"training config not found: {path}")
     with open(path, encoding="utf-8") as f:
@@ -97,5 +111,14 @@ def load_config(path: str, overrides: dict | None = None) -> TrainConfig:
             raise ConfigError(f"{path} is not valid YAML: {err}") from None
     if not isinstance(d, dict):
         raise ConfigError(f"{path} must hold a mapping of options")
+    return d
+
+
+def load_config(path: str, overrides: dict | None = None) -> TrainConfig:
+    """One run's config; a recipe with ``stages`` is read by ``prgflow.training.recipe.load_recipe``."""
+    d = read_yaml_mapping(path)
+    if "stages" in d:
+        raise ConfigError(f"{path} is a multi-stage recipe (it has 'stages'); read it with "
+                          "prgflow.training.recipe.load_recipe, or run it with `prgflow train`")
     d.update(overrides or {})
     return config_from_dict(d)

@@ -101,10 +101,12 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict
     in_ch = 1 if cfg.grey else 3
     model = create_model(cfg.arch, cfg.size, cfg.warps, in_ch, cfg.inverse_compositional,
                          resolution=cfg.resolution).to(device)
+    model.detach_warps = cfg.detach_warps
     if cfg.init_from and not (resume and read_last(cfg.out_dir)):
         load_weights(model, cfg.init_from)
     opt = torch.optim.Adam(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
-    total = cfg.total_steps
+    total = cfg.total_steps  # the schedule's length
+    end = cfg.end_step  # where this run ends (stop_at_step, else total)
     factor = SCHEDULES.get(cfg.lr_schedule)
     sched = torch.optim.lr_scheduler.LambdaLR(opt, lambda s: factor(s, total, cfg.warmup_steps, cfg.min_lr_ratio))
     state = {"best_val": math.inf, "best_step": -1, "epochs_without_improvement": 0, "stopped_early": False}
@@ -141,7 +143,7 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict
         )
     )
     loader = DataLoader(
-        stream, batch_size=None, sampler=range(step, total), num_workers=cfg.num_workers,
+        stream, batch_size=None, sampler=range(step, end), num_workers=cfg.num_workers,
         persistent_workers=cfg.num_workers > 0, prefetch_factor=4 if cfg.num_workers else None,
     )
     val = frozen_set(_validation_gamma_name(cfg), cfg.val_pairs, source=cfg.val_source, seed=cfg.seed + 77)
@@ -149,7 +151,7 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict
     if progress and is_main:
         from tqdm import tqdm
 
-        bar = tqdm(total=total, initial=step, desc=os.path.basename(cfg.out_dir.rstrip("/")), unit="step", dynamic_ncols=True)
+        bar = tqdm(total=end, initial=step, desc=os.path.basename(cfg.out_dir.rstrip("/")), unit="step", dynamic_ncols=True)
     t_start = time.time()
     t_window, pairs_window, loss_acc, n_acc = time.time(), 0, 0.0, 0
     model.train()
@@ -173,7 +175,7 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict
             pairs_window += x.shape[0] * world
             if bar is not None:
                 bar.update(1)
-            if step % cfg.log_every == 0 or step == total:
+            if step % cfg.log_every == 0 or step == end:
                 now = time.time()
                 pps = pairs_window / max(now - t_window, 1e-9)
                 mean_loss = loss_acc / max(n_acc, 1)
@@ -187,7 +189,7 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict
                     tb.add_scalar("train/lr", sched.get_last_lr()[0], step)
                 t_window, pairs_window, loss_acc, n_acc = now, 0, 0.0, 0
             stop = False
-            if step % cfg.steps_per_epoch == 0 or step == total:
+            if step % cfg.steps_per_epoch == 0 or step == end:
                 row = evaluate_model(model, [val], cfg.grey)[0]
                 score = row["e_scale"] + row["e_trans"]
                 if score < state["best_val"]:
@@ -208,7 +210,7 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict
                     state["stopped_early"] = True
                     stop = True
             out_of_time = cfg.max_minutes and (time.time() - t_start) / 60 > cfg.max_minutes
-            if is_main and (step % cfg.checkpoint_every == 0 or stop or step == total or out_of_time):
+            if is_main and (step % cfg.checkpoint_every == 0 or stop or step == end or out_of_time):
                 state["params"] = count_params(model)
                 save_checkpoint(cfg.out_dir, step, model, opt, sched, state)
             if stop or out_of_time:
@@ -221,5 +223,5 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict
         if tb:
             tb.close()
     state["step"] = step
-    state["finished"] = step >= total or state["stopped_early"]
+    state["finished"] = step >= end or state["stopped_early"]
     return state

@@ -59,17 +59,31 @@ def plot_training_curve(csv_path: str, png_path: str, title: str) -> None:
     plt.close(fig)
 
 
-def warm_start_steps(init_from: str) -> int:
-    """Steps behind a warm start: those of the run whose weights ``init_from`` names (0 for none or unknown)."""
+def _read_json(path: str) -> dict | None:
+    try:
+        with open(path, encoding="utf-8") as f:
+            return json.load(f)
+    except (OSError, json.JSONDecodeError):
+        return None
+
+
+def warm_start_steps(init_from: str, _seen: frozenset[str] = frozenset()) -> int:
+    """Steps behind a warm start: those of the run whose weights ``init_from`` names, and of the runs
+    behind that one (0 for none or unknown).  The run is a shipped model's folder (its config has
+    ``trained_steps``) or a run folder (a recipe's previous stage: its ``last.json`` step)."""
     if not init_from:
         return 0
-    cfg_path = os.path.join(os.path.dirname(os.path.abspath(init_from)), "config.json")
-    try:
-        with open(cfg_path, encoding="utf-8") as f:
-            prev = json.load(f)
-    except (OSError, json.JSONDecodeError):
+    folder = os.path.dirname(os.path.abspath(init_from))
+    prev = _read_json(os.path.join(folder, "config.json"))
+    if prev is None or folder in _seen:
         return 0
-    return int(prev.get("trained_steps", 0)) + int(prev.get("warm_start_steps", 0))
+    trained = prev.get("trained_steps")
+    if trained is None:
+        trained = (_read_json(os.path.join(folder, "last.json")) or {}).get("step", 0)
+    behind = prev.get("warm_start_steps")
+    if behind is None:
+        behind = warm_start_steps(prev.get("init_from", ""), _seen | {folder})
+    return int(trained) + int(behind)
 
 
 def publish(run_dir: str, name: str, package_root: str, docs_root: str, n: int = 1000) -> list[dict]:
