@@ -11,7 +11,7 @@ from prgflow.errors import ConfigError
 from prgflow.estimator import Estimator
 from prgflow.training import load_config, train
 from prgflow.training.checkpoint import read_last
-from prgflow.training.publish import warm_start_steps
+from prgflow.training.lineage import chained_log, read_log, warm_start_steps
 from prgflow.training.recipe import load_recipe, recipe_from_dict, run_recipe, stage_dir
 
 from test_training import TINY
@@ -92,6 +92,14 @@ def test_a_two_stage_recipe_trains_and_counts_its_steps(tmp_path):
     assert rows[-1][0] == "15" and float(rows[-1][3]) > 0.1 * 5e-4
     assert warm_start_steps(os.path.join(cfgs[1].out_dir, "best.safetensors")) == 15 + 10
     Estimator.from_pretrained(cfgs[1].out_dir)  # the last stage is a run folder publish can ship
+    # the lineage's log: both stages on one axis, stage 2 shifted by stage 1's 10 steps
+    log = chained_log(cfgs[1].out_dir)
+    assert [int(r["stage"]) for r in log if r["loss"]] == [1, 1, 2, 2, 2]
+    assert [r["step"] for r in log if r["loss"]] == [5, 10, 15, 20, 25]
+    # a continuation of a shipped model puts that model's published log first
+    before = [{"step": 3, "stage": 1, "loss": "0.1"}, {"step": 4, "stage": 2, "loss": "0.09"}]
+    log = chained_log(cfgs[1].out_dir, before=before)
+    assert [int(r["stage"]) for r in log if r["loss"]] == [1, 2, 3, 3, 4, 4, 4]
 
 
 def _shipped(name):
@@ -109,6 +117,11 @@ def test_each_shipped_model_has_the_recipe_that_made_it(name):
     cfgs = load_recipe(os.path.join(ROOT, "configs", f"{name}.yaml"))
     shipped = _shipped(name)
     assert sum(c.end_step for c in cfgs) == shipped["trained_steps"] + shipped.get("warm_start_steps", 0)
+    # the published training log covers every stage, on one step axis
+    log = read_log(os.path.join(ROOT, "docs", "models", name, "train_log.csv"))
+    steps = [int(r["step"]) for r in log]
+    assert steps == sorted(steps) and sum(c.end_step for c in cfgs) - 20 < steps[-1]
+    assert sorted({int(r["stage"]) for r in log}) == list(range(1, len(cfgs) + 1))
     last = cfgs[-1]
     for key in ("arch", "size", "warps", "resolution", "gamma", "da_strength", "lr", "lr_schedule", "warmup_steps",
                 "max_steps", "seed", "batch_size", "grad_clip", "detach_warps", "source"):

@@ -2,7 +2,7 @@
 
 Writes ``prgflow/pretrained/<name>/`` (model.safetensors, config.json,
 eval.json) and ``docs/models/<name>/`` (the same config and eval, the training
-CSV and a PNG of the training curve).  The evaluation is on the frozen test
+CSV of the run and of the recipe stages behind it, and a PNG of the curve).  The evaluation is on the frozen test
 sets of the embedded corpus and, for generalisation, on the same protocol cut
 from procedural images the model never saw (validation seeds are disjoint
 from training seeds, and these use a third seed range).
@@ -10,7 +10,6 @@ from training seeds, and these use a third seed range).
 
 from __future__ import annotations
 
-import csv
 import json
 import os
 import shutil
@@ -18,29 +17,34 @@ import shutil
 from prgflow.data.frozen import SET_NAMES, frozen_set
 from prgflow.errors import CheckpointError
 from prgflow.evaluation.deep import evaluate_model
+from prgflow.training.loop import CSV_FIELDS
 from prgflow.io_utils import write_json_atomic
+from prgflow.training.lineage import chained_log, read_log, stage_folders, warm_start_steps, write_log
 
 GENERALISATION_SOURCE = "procedural-val"
 
 
 def plot_training_curve(csv_path: str, png_path: str, title: str) -> None:
+    """Loss and validation error against step; a chained log (with ``stage``) marks where each stage starts."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    steps, losses, vsteps, ves, vet = [], [], [], [], []
-    with open(csv_path, encoding="utf-8") as f:
-        rows = list(csv.DictReader(f))
-    # a run restarted from scratch appends from step 0 again: keep the last pass only
-    restart = max((i for i in range(1, len(rows)) if rows[i]["loss"] and rows[i - 1]["step"]
-                   and int(rows[i]["step"]) < int(rows[i - 1]["step"])), default=0)
-    for row in rows[restart:]:
+    steps, losses, vsteps, ves, vet, starts = [], [], [], [], [], []
+    rows = read_log(csv_path)
+    stage = None
+    for row in rows:
+        step = int(float(row["step"]))
+        if row.get("stage") and row["stage"] != stage:
+            if stage is not None:
+                starts.append(step)
+            stage = row["stage"]
         if row["loss"]:
-            steps.append(int(row["step"]))
+            steps.append(step)
             losses.append(float(row["loss"]))
         if row["val_e_scale"]:
-            vsteps.append(int(row["step"]))
+            vsteps.append(step)
             ves.append(float(row["val_e_scale"]))
             vet.append(float(row["val_e_trans"]))
     fig, (a, b) = plt.subplots(1, 2, figsize=(10, 3.8))
@@ -48,42 +52,34 @@ def plot_training_curve(csv_path: str, png_path: str, title: str) -> None:
     a.set_yscale("log")
     a.set_xlabel("step (batch 32)")
     a.set_ylabel("training loss (L2 on h, all blocks)")
-    b.plot(vsteps, ves, "o-", label="E_scale")
-    b.plot(vsteps, vet, "s-", label="E_trans")
+    b.plot(vsteps, ves, "o-", ms=3, label="E_scale")
+    b.plot(vsteps, vet, "s-", ms=3, label="E_trans")
     b.set_xlabel("step")
     b.set_ylabel("validation median error (paper px)")
-    b.legend()
+    for ax in (a, b):
+        for x in starts:
+            ax.axvline(x, color="grey", ls=":", lw=0.8)
+    b.legend(title="dotted: a stage starts" if starts else None)
     fig.suptitle(title)
     fig.tight_layout()
     fig.savefig(png_path, dpi=110)
     plt.close(fig)
 
 
-def _read_json(path: str) -> dict | None:
-    try:
-        with open(path, encoding="utf-8") as f:
-            return json.load(f)
-    except (OSError, json.JSONDecodeError):
+def _published_log_behind(run_dir: str, package_root: str, docs_root: str) -> list[dict] | None:
+    """The published (chained) log of the shipped model the lineage of ``run_dir`` starts from, if any."""
+    folders = stage_folders(run_dir)
+    if not folders:
         return None
-
-
-def warm_start_steps(init_from: str, _seen: frozenset[str] = frozenset()) -> int:
-    """Steps behind a warm start: those of the run whose weights ``init_from`` names, and of the runs
-    behind that one (0 for none or unknown).  The run is a shipped model's folder (its config has
-    ``trained_steps``) or a run folder (a recipe's previous stage: its ``last.json`` step)."""
+    with open(os.path.join(folders[0], "config.json"), encoding="utf-8") as f:
+        init_from = json.load(f).get("init_from", "")
     if not init_from:
-        return 0
-    folder = os.path.dirname(os.path.abspath(init_from))
-    prev = _read_json(os.path.join(folder, "config.json"))
-    if prev is None or folder in _seen:
-        return 0
-    trained = prev.get("trained_steps")
-    if trained is None:
-        trained = (_read_json(os.path.join(folder, "last.json")) or {}).get("step", 0)
-    behind = prev.get("warm_start_steps")
-    if behind is None:
-        behind = warm_start_steps(prev.get("init_from", ""), _seen | {folder})
-    return int(trained) + int(behind)
+        return None
+    shipped = os.path.dirname(os.path.abspath(init_from))
+    if os.path.dirname(shipped) != os.path.abspath(package_root):
+        return None
+    log = os.path.join(docs_root, os.path.basename(shipped), "train_log.csv")
+    return read_log(log) if os.path.isfile(log) else None
 
 
 def publish(run_dir: str, name: str, package_root: str, docs_root: str, n: int = 1000) -> list[dict]:
@@ -111,6 +107,9 @@ def publish(run_dir: str, name: str, package_root: str, docs_root: str, n: int =
         write_json_atomic(os.path.join(d, "config.json"), cfg)
         write_json_atomic(os.path.join(d, "eval.json"), rows)
     shutil.copyfile(weights, os.path.join(pkg, "model.safetensors"))
-    shutil.copyfile(os.path.join(run_dir, "train_log.csv"), os.path.join(doc, "train_log.csv"))
-    plot_training_curve(os.path.join(run_dir, "train_log.csv"), os.path.join(doc, "training_curve.png"), name)
+    # the whole lineage's log on one step axis: every recipe stage behind this run and, for a
+    # continuation of a shipped model, that model's published log first
+    write_log(chained_log(run_dir, _published_log_behind(run_dir, package_root, docs_root)),
+              os.path.join(doc, "train_log.csv"), CSV_FIELDS)
+    plot_training_curve(os.path.join(doc, "train_log.csv"), os.path.join(doc, "training_curve.png"), name)
     return rows
