@@ -52,6 +52,15 @@ def test_run_key_depends_on_spec_and_training_budget_only():
     assert a != RunSpec("vanilla", "small", "PSx2", grey=True, input="G").key(TINY.training())
     assert a != SMALL.key(Budget(steps=3).training())
     assert Budget(eval_pairs=9).training() == Budget(eval_pairs=10).training()
+    # detaching the warps is part of the hash, and only when set (earlier runs keep their keys)
+    assert "detach_warps" not in Budget().training()
+    assert SMALL.key(Budget(detach_warps=True).training()) != SMALL.key(Budget().training())
+
+
+def test_detach_warps_reaches_the_training_config(tmp_path):
+    runner = Runner(Budget(steps=2, detach_warps=True), str(tmp_path))
+    assert runner.train_config(SMALL, str(tmp_path / "r")).detach_warps
+    assert not Runner(Budget(steps=2), str(tmp_path)).train_config(SMALL, str(tmp_path / "r")).detach_warps
 
 
 def test_bad_specs_and_names_are_clear_errors(tmp_path):

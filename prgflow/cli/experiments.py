@@ -26,11 +26,12 @@ def _run(args: argparse.Namespace) -> int:
         print("\n".join(known_names()))
         return 0
     budget = Budget(steps=args.budget_steps, batch_size=args.batch_size, lr=args.lr, source=args.source,
-                    eval_pairs=args.eval_pairs, threads=args.threads, schedule=args.schedule)
+                    eval_pairs=args.eval_pairs, threads=args.threads, schedule=args.schedule,
+                    detach_warps=args.detach_warps)
     command = (f"prgflow experiments {shlex.quote(args.table)} --budget-steps {args.budget_steps} --batch-size {args.batch_size} "
                f"--lr {args.lr:g} --schedule {args.schedule} --eval-pairs {args.eval_pairs} --source {shlex.quote(args.source)} "
                f"--threads {args.threads} --runs-dir {shlex.quote(args.runs_dir)} --out {shlex.quote(args.out)}"
-               + (" --no-train" if args.no_train else ""))
+               + (" --detach-warps" if args.detach_warps else "") + (" --no-train" if args.no_train else ""))
     names = known_names() if args.table == "all" else [args.table]
     if args.jobs < 1:
         raise ConfigError(f"--jobs must be >= 1, got {args.jobs}")
@@ -70,6 +71,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--threads", type=int, default=d.threads, help="torch threads (default 1)")
     p.add_argument("--runs-dir", default="runs/experiments", help="where runs are cached (default runs/experiments)")
     p.add_argument("--out", default="docs/results", help="where tables and plots go (default docs/results)")
+    p.add_argument("--detach-warps", action="store_true",
+                   help="stop each block's gradient at its input warp (TrainConfig.detach_warps; part of the run hash)")
     p.add_argument("--no-train", action="store_true", help="train nothing: write the table from the runs already done ('-' for the others)")
     p.add_argument("--machine", default="", help="machine description written beside the results")
     p.set_defaults(func=_run)

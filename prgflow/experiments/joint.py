@@ -38,6 +38,7 @@ def train_projection(student_spec, budget, out_dir: str, weights: ProjectionWeig
     torch.manual_seed(budget.seed)
     teacher = create_model(t_spec.arch, t_spec.size, t_spec.warps, in_ch)
     student = create_model(student_spec.arch, student_spec.size, student_spec.warps, in_ch)
+    teacher.detach_warps = student.detach_warps = budget.detach_warps
     opt = torch.optim.Adam(list(teacher.parameters()) + list(student.parameters()), lr=budget.lr)
     factor = SCHEDULES.get(budget.schedule)
     sched = torch.optim.lr_scheduler.LambdaLR(opt, lambda s: factor(s, budget.steps, budget.warmup_steps, TrainConfig.min_lr_ratio))

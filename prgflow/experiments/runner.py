@@ -50,6 +50,7 @@ class Budget:
     eval_source: str = "embedded:test"
     threads: int = 1
     schedule: str = "cosine"  # learning-rate schedule (prgflow.training.schedule), warm-up of warmup_steps
+    detach_warps: bool = False  # stop each block's gradient at its input warp (TrainConfig.detach_warps)
 
     @property
     def warmup_steps(self) -> int:
@@ -58,12 +59,16 @@ class Budget:
 
     def training(self) -> dict:
         """The fields that change what a run learns (part of the run hash)."""
-        return {"steps": self.steps, "batch_size": self.batch_size, "lr": self.lr, "source": self.source, "seed": self.seed,
-                "schedule": self.schedule}
+        fields = {"steps": self.steps, "batch_size": self.batch_size, "lr": self.lr, "source": self.source, "seed": self.seed,
+                  "schedule": self.schedule}
+        if self.detach_warps:  # only when set: the runs made before the option keep their hashes
+            fields["detach_warps"] = True
+        return fields
 
     def describe(self) -> str:
         return (f"{self.steps} steps x batch {self.batch_size} (= {self.steps * self.batch_size} pairs), Adam lr {self.lr:g} "
-                f"({self.schedule} schedule, {self.warmup_steps} warm-up steps), "
+                f"({self.schedule} schedule, {self.warmup_steps} warm-up steps"
+                + (", gradients stopped at each block's input warp), " if self.detach_warps else "), ") +
                 f"train source `{self.source}`; evaluation on {self.eval_pairs} pairs per frozen set from `{self.eval_source}`")
 
 
@@ -136,7 +141,7 @@ class Runner:
             lr_schedule=b.schedule, warmup_steps=b.warmup_steps,
             steps_per_epoch=b.steps, epochs=1, max_steps=b.steps, checkpoint_every=max(b.steps // 4, 25),
             log_every=max(b.steps // 10, 1), seed=b.seed, out_dir=out_dir, threads=b.threads,
-            tensorboard=False, val_pairs=min(64, b.eval_pairs), extra=extra,
+            tensorboard=False, val_pairs=min(64, b.eval_pairs), extra=extra, detach_warps=b.detach_warps,
         )
 
     def weights_path(self, spec: RunSpec) -> str:
