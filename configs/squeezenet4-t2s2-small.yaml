@@ -1,8 +1,13 @@
-# SqueezeNet4 small, NOT shipped (it does not train with this recipe, before or after the fire
-# module's stride fix; records in docs/results/not_shipped/squeezenet4-t2s2-small*/). Train from scratch with
-#   prgflow train configs/squeezenet4-t2s2-small.yaml            (add --resume to continue)
-# Trained here on the embedded corpus (train split photographs + procedural images)
-# on a 2-core CPU; with a GPU, raise max_steps (the paper trained 100 COCO epochs).
+# Shipped model squeezenet4-t2s2-small: re-train it from scratch, every stage in order, with
+#   prgflow train configs/squeezenet4-t2s2-small.yaml
+# (--resume continues after any stop; --set max_minutes=N gives each invocation a time budget),
+# then ship it with: prgflow publish runs/squeezenet4-t2s2-small squeezenet4-t2s2-small
+# Each block's gradient stops at its input warp (detach_warps): without it this stack did not learn
+# its translation (docs/results/not_shipped/); the shipped run's first 1,500 steps had their schedule
+# over 10,000 steps (shortened to 7,000 on a resume).
+# This is the recipe that made the shipped weights, on the embedded corpus (train split photographs
+# + procedural images) on a 2-core CPU: the base run.
+# With a GPU, raise max_steps (the paper trained 100 COCO epochs).
 arch: squeezenet
 size: small
 warps: "Tx2,Sx2"
@@ -16,11 +21,13 @@ lr: 0.0005
 lr_schedule: cosine
 warmup_steps: 300
 steps_per_epoch: 500
-max_steps: 14000
-max_minutes: 110
-early_stopping_patience: 1000
-checkpoint_every: 100
+max_steps: 7000
+max_minutes: 0
+early_stopping_patience: 100000
+checkpoint_every: 250
 log_every: 20
-seed: 0
+seed: 8
 threads: 1
+grad_clip: 1.0
+detach_warps: true
 out_dir: runs/squeezenet4-t2s2-small

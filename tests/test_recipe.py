@@ -20,7 +20,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
 def test_stages_inherit_the_base_and_start_from_the_previous_best():
-    d = {**TINY, "lr": 5e-4, "max_steps": 100, "out_dir": "runs/x",
+    d = {**TINY, "lr": 5e-4, "max_steps": 100, "stop_at_step": 90, "out_dir": "runs/x",
          "stages": [{"lr": 3e-4, "max_steps": 70}, {"seed": 9, "gamma": "gamma2"}]}
     cfgs = recipe_from_dict(d, overrides={"batch_size": 8, "lr": 1e-3})
     assert [c.out_dir for c in cfgs] == ["runs/x", os.path.join("runs/x", "stage-2"), os.path.join("runs/x", "stage-3")]
@@ -33,6 +33,8 @@ def test_stages_inherit_the_base_and_start_from_the_previous_best():
     assert [c.max_steps for c in cfgs] == [100, 70, 100]
     assert [c.seed for c in cfgs] == [3, 3, 9]
     assert cfgs[2].gamma == "gamma2" and cfgs[1].gamma == "gamma1"
+    # where a time budget stopped the base run is the base run's own
+    assert [c.end_step for c in cfgs] == [90, 70, 100]
 
 
 @pytest.mark.parametrize("bad, message", [
@@ -127,3 +129,23 @@ def test_each_shipped_model_has_the_recipe_that_made_it(name):
                 "max_steps", "seed", "batch_size", "grad_clip", "detach_warps", "source"):
         if key in shipped:
             assert getattr(last, key) == shipped[key], (name, key)
+
+
+def test_publishing_a_continuation_of_a_shipped_model_extends_its_published_log(tmp_path):
+    """The shipped model's log comes first and the new stage starts after its steps (read before the
+    model's folder is overwritten by the publish itself)."""
+    from prgflow.training.publish import publish
+
+    pkg, docs = tmp_path / "pkg", tmp_path / "docs"
+    first = recipe_from_dict({**TINY, "max_steps": 10, "out_dir": str(tmp_path / "a")})[0]
+    train(first, progress=False)
+    publish(first.out_dir, "m", str(pkg), str(docs), n=8)
+    cont = recipe_from_dict({**TINY, "max_steps": 10, "out_dir": str(tmp_path / "b"),
+                             "init_from": str(pkg / "m" / "model.safetensors")})[0]
+    train(cont, progress=False)
+    publish(cont.out_dir, "m", str(pkg), str(docs), n=8)
+    log = read_log(str(docs / "m" / "train_log.csv"))
+    assert [(int(r["stage"]), int(r["step"])) for r in log if r["loss"]] == [(1, 5), (1, 10), (2, 15), (2, 20)]
+    with open(pkg / "m" / "config.json", encoding="utf-8") as f:
+        shipped = json.load(f)
+    assert (shipped["warm_start_steps"], shipped["trained_steps"]) == (10, 10)

@@ -100,6 +100,9 @@ def publish(run_dir: str, name: str, package_root: str, docs_root: str, n: int =
     cfg["trained_steps"] = last["step"]
     cfg["best_step"] = last.get("best_step")
     cfg["warm_start_steps"] = warm_start_steps(cfg.get("init_from", ""))
+    # the whole lineage's log on one step axis: every recipe stage behind this run and, for a
+    # continuation of a shipped model, that model's published log first (read before NAME is overwritten)
+    lineage_log = chained_log(run_dir, _published_log_behind(run_dir, package_root, docs_root))
     pkg = os.path.join(package_root, name)
     doc = os.path.join(docs_root, name)
     for d in (pkg, doc):
@@ -107,9 +110,6 @@ def publish(run_dir: str, name: str, package_root: str, docs_root: str, n: int =
         write_json_atomic(os.path.join(d, "config.json"), cfg)
         write_json_atomic(os.path.join(d, "eval.json"), rows)
     shutil.copyfile(weights, os.path.join(pkg, "model.safetensors"))
-    # the whole lineage's log on one step axis: every recipe stage behind this run and, for a
-    # continuation of a shipped model, that model's published log first
-    write_log(chained_log(run_dir, _published_log_behind(run_dir, package_root, docs_root)),
-              os.path.join(doc, "train_log.csv"), CSV_FIELDS)
+    write_log(lineage_log, os.path.join(doc, "train_log.csv"), CSV_FIELDS)
     plot_training_curve(os.path.join(doc, "train_log.csv"), os.path.join(doc, "training_curve.png"), name)
     return rows

@@ -11,7 +11,7 @@ scratch (``prgflow train configs/NAME.yaml``)::
       - {lr: 0.0003, warmup_steps: 100, max_steps: 7000}
       - {lr: 0.0002, warmup_steps: 100, max_steps: 5000, seed: 3}
 
-Stage k (k >= 2) inherits every option of the base; its own entries win; its ``init_from`` is stage
+Stage k (k >= 2) inherits every option of the base but ``stop_at_step``; its own entries win; its ``init_from`` is stage
 k-1's ``best.safetensors`` (what ``prgflow publish`` ships) and its ``out_dir`` is
 ``OUT_DIR/stage-k``.  Overrides (``--set``) apply to the base and to every option a stage inherits,
 not to a stage's own entries.  A stage stopped by ``max_minutes`` ends the chain there (``--resume``
@@ -29,6 +29,8 @@ from prgflow.training.config import TrainConfig, config_from_dict, read_yaml_map
 
 # options a stage may not set: the chain sets them
 CHAINED_OPTIONS = ("init_from", "out_dir")
+# options a stage does not inherit: they describe one run (where a time budget stopped it)
+OWN_OPTIONS = ("stop_at_step",)
 
 
 def stage_dir(base_out_dir: str, k: int) -> str:
@@ -49,7 +51,7 @@ def recipe_from_dict(d: dict, overrides: dict | None = None) -> list[TrainConfig
         if chained:
             raise ConfigError(f"stage {k} sets {chained}; a stage starts from the previous stage's best weights "
                               "and writes into OUT_DIR/stage-K")
-        opts = {**base, **own}
+        opts = {**{k: v for k, v in base.items() if k not in OWN_OPTIONS}, **own}
         opts["init_from"] = os.path.join(cfgs[-1].out_dir, "best.safetensors")
         opts["out_dir"] = stage_dir(cfgs[0].out_dir, k)
         try:
