@@ -11,6 +11,7 @@ Several GPUs or machines: ``torchrun --nproc-per-node N -m prgflow.cli.main trai
 from __future__ import annotations
 
 import argparse
+import os
 
 import yaml
 
@@ -69,5 +70,6 @@ def run(args: argparse.Namespace) -> int:
         cfgs = cfgs[: args.stages]
     states = run_recipe(cfgs, train, resume=args.resume, progress=not args.no_progress, report=_report(len(cfgs)))
     if len(cfgs) > 1 and len(states) == len(cfgs) and states[-1].get("finished"):
-        print(f"all {len(cfgs)} stages done; ship the last with: prgflow publish {cfgs[-1].out_dir} NAME")
+        name = os.path.splitext(os.path.basename(args.config))[0]
+        print(f"all {len(cfgs)} stages done; ship the last with: prgflow publish {cfgs[-1].out_dir} {name}")
     return 0
