@@ -17,9 +17,9 @@ import shutil
 from prgflow.data.frozen import SET_NAMES, frozen_set
 from prgflow.errors import CheckpointError
 from prgflow.evaluation.deep import evaluate_model
-from prgflow.training.loop import CSV_FIELDS
 from prgflow.io_utils import write_json_atomic
 from prgflow.training.lineage import chained_log, read_log, stage_folders, warm_start_steps, write_log
+from prgflow.training.loop import CSV_FIELDS
 
 GENERALISATION_SOURCE = "procedural-val"
 

@@ -66,12 +66,18 @@ def load_recipe(path: str, overrides: dict | None = None) -> list[TrainConfig]:
     return recipe_from_dict(read_yaml_mapping(path), overrides)
 
 
-def stage_finished(cfg: TrainConfig) -> bool:
-    """Whether ``cfg.out_dir`` holds a run of ``cfg`` that reached its end (or stopped early)."""
+def finished_step(cfg: TrainConfig) -> int | None:
+    """The last step of a run of ``cfg`` in ``cfg.out_dir`` that reached its end (or stopped early), else None."""
     last = read_last(cfg.out_dir)
     if last is None:
-        return False
-    return int(last.get("step", 0)) >= cfg.end_step or bool(last.get("stopped_early"))
+        return None
+    step = int(last.get("step", 0))
+    return step if step >= cfg.end_step or last.get("stopped_early") else None
+
+
+def stage_finished(cfg: TrainConfig) -> bool:
+    """Whether ``cfg.out_dir`` holds a run of ``cfg`` that reached its end (or stopped early)."""
+    return finished_step(cfg) is not None
 
 
 def run_recipe(
@@ -87,8 +93,9 @@ def run_recipe(
     """
     states: list[dict] = []
     for k, cfg in enumerate(cfgs, start=1):
-        if resume and stage_finished(cfg):
-            states.append({"skipped": True, "step": int(read_last(cfg.out_dir)["step"]), "finished": True})
+        done = finished_step(cfg) if resume else None
+        if done is not None:
+            states.append({"skipped": True, "step": done, "finished": True})
             if report:
                 report(k, cfg, None)
             continue
@@ -101,4 +108,4 @@ def run_recipe(
     return states
 
 
-__all__ = ["load_recipe", "recipe_from_dict", "run_recipe", "stage_dir", "stage_finished"]
+__all__ = ["finished_step", "load_recipe", "recipe_from_dict", "run_recipe", "stage_dir", "stage_finished"]
