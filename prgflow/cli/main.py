@@ -30,6 +30,7 @@ SUBCOMMANDS: dict[str, str] = {
     "recommend": "prgflow.cli.recommend",
     "experiments": "prgflow.cli.experiments",
     "stream": "prgflow.cli.stream",
+    "warp-gradient": "prgflow.cli.warp_gradient",
 }
 
 
