@@ -1,10 +1,10 @@
 # Shipped model vanilla4-t2s2-large: re-train it from scratch, every stage in order, with
 #   prgflow train configs/vanilla4-t2s2-large.yaml
 # (--resume continues after any stop; --set max_minutes=N gives each invocation a time budget),
-# then ship it with: prgflow publish runs/vanilla4-t2s2-large/stage-2 vanilla4-t2s2-large
-# Stage 2 stops each block's gradient at its input warp (detach_warps), which took the run off the
+# then ship it with: prgflow publish runs/vanilla4-t2s2-large/stage-3 vanilla4-t2s2-large
+# Stages 2 and 3 stop each block's gradient at its input warp (detach_warps), which took the run off the
 # loss plateau that two continuations without it stayed on; the shipped run's first 2,750 steps of
-# it had their schedule over 9,000 steps (shortened to 7,000 on a resume).
+# stage 2 had their schedule over 9,000 steps (shortened to 7,000 on a resume).
 # This is the recipe that made the shipped weights, on the embedded corpus (train split photographs
 # + procedural images) on a 2-core CPU: the base run, then each continuation stage, warm-started from
 # the previous stage's best weights (prgflow.training.recipe).
@@ -34,3 +34,4 @@ stop_at_step: 1828
 out_dir: runs/vanilla4-t2s2-large
 stages:
   - {lr: 0.0003, warmup_steps: 100, max_steps: 7000, early_stopping_patience: 100000, checkpoint_every: 250, seed: 8, detach_warps: true}
+  - {lr: 0.0003, warmup_steps: 100, max_steps: 12000, early_stopping_patience: 100000, checkpoint_every: 250, seed: 10, detach_warps: true, stop_at_step: 11402}
