@@ -32,21 +32,18 @@ def run(args: argparse.Namespace) -> int:
     from prgflow.data.pairs import resolve_gamma
     from prgflow.data.stream import StepBatches, StreamConfig
     from prgflow.errors import InputError
-    from prgflow.estimator import _resolve, spec_from_config
+    from prgflow.estimator import Estimator
     from prgflow.io_utils import write_json_atomic
     from prgflow.losses.transforms import network_input
     from prgflow.models import create_model_from_spec
-    from prgflow.training.checkpoint import load_weights
     from prgflow.training.warp_gradient import block_gradients, format_block_gradients
 
     if args.batches < 1 or args.batch_size < 1:
         raise InputError("--batches and --batch-size must be positive")
-    weights, cfg, name = _resolve(args.model)
-    spec = spec_from_config(cfg)
+    est = Estimator.from_pretrained(args.model, device="cpu")
+    spec, cfg, name = est.spec, est.meta, est.name
     torch.manual_seed(args.seed)
-    model = create_model_from_spec(spec)
-    if not args.init:
-        load_weights(model, weights)
+    model = create_model_from_spec(spec) if args.init else est.model
     if len(model.blocks) < 2 or not model.inverse_compositional:
         raise InputError(f"{name} has no warp between blocks (one block, or not inverse-compositional)")
     gamma = args.gamma or cfg.get("gamma", "gamma1")

@@ -20,6 +20,7 @@ is evaluated in training mode (batch statistics), on a copy, so the caller's mod
 from __future__ import annotations
 
 import copy
+from collections.abc import Iterable
 from dataclasses import asdict, dataclass
 
 import torch
@@ -75,7 +76,7 @@ def block_gradient_vectors(
 
 
 def block_gradients(
-    model: torch.nn.Module, batches, block_weight: float = 0.5
+    model: torch.nn.Module, batches: Iterable[tuple[torch.Tensor, torch.Tensor]], block_weight: float = 0.5
 ) -> list[BlockGradients]:
     """Mean over ``batches`` (iterable of ``(x, target)``) of each block's path norms and cosine."""
     sums: list[dict[str, float]] = []
