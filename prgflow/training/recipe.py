@@ -51,7 +51,7 @@ def recipe_from_dict(d: dict, overrides: dict | None = None) -> list[TrainConfig
         if chained:
             raise ConfigError(f"stage {k} sets {chained}; a stage starts from the previous stage's best weights "
                               "and writes into OUT_DIR/stage-K")
-        opts = {**{k: v for k, v in base.items() if k not in OWN_OPTIONS}, **own}
+        opts = {**{key: v for key, v in base.items() if key not in OWN_OPTIONS}, **own}
         opts["init_from"] = os.path.join(cfgs[-1].out_dir, "best.safetensors")
         opts["out_dir"] = stage_dir(cfgs[0].out_dir, k)
         try:
