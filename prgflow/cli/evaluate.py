@@ -1,4 +1,4 @@
-"""``prgflow eval MODEL``: a network on the frozen gamma1/gamma2 clean/DA sets."""
+"""``prgflow eval MODEL``: a network, a refined estimator or a classical baseline on the frozen gamma1/gamma2 clean/DA sets."""
 
 from __future__ import annotations
 
@@ -8,11 +8,14 @@ from prgflow.data.frozen import DEFAULT_N, SET_NAMES
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("eval", help="evaluate a network on the frozen test sets")
-    p.add_argument("model", help="shipped model name, run folder or .safetensors")
+    p = sub.add_parser("eval", help="evaluate a network (or a classical baseline) on the frozen test sets")
+    p.add_argument("model", help="shipped model name, run folder or .safetensors; NAME+lk refined; or a classical "
+                                 "baseline (fft, surf, orb, fast, brisk, harris, ecc)")
     p.add_argument("--n", type=int, default=DEFAULT_N, help="pairs per set")
     p.add_argument("--source", default="embedded:test", help="image source of the test pairs")
     p.add_argument("--sets", nargs="+", default=list(SET_NAMES), choices=SET_NAMES)
+    p.add_argument("--per-image", action="store_true",
+                   help="also split each set's errors by the source image its pairs were cut from")
     p.add_argument("--json", metavar="PATH", help="write rows as JSON")
     p.set_defaults(func=run)
 
@@ -21,7 +24,7 @@ def run(args: argparse.Namespace) -> int:
     from prgflow.evaluation.report import evaluate_named_model, format_eval_table
     from prgflow.io_utils import write_json_atomic
 
-    rows = evaluate_named_model(args.model, sets=args.sets, n=args.n, source=args.source)
+    rows = evaluate_named_model(args.model, sets=args.sets, n=args.n, source=args.source, per_image=args.per_image)
     print(format_eval_table(rows))
     if args.json:
         write_json_atomic(args.json, rows)

@@ -18,6 +18,7 @@ expectation instead of +-0.7 px at n = 1000.
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -45,9 +46,17 @@ class FrozenSet:
     labels: np.ndarray
     source: str
     seed: int
+    # the source images the pairs were cut from (file names, or SOURCE[i] for generated images);
+    # pair i comes from image_names[i % len(image_names)]
+    image_names: tuple[str, ...] = ()
 
     def __len__(self) -> int:
         return len(self.labels)
+
+    @property
+    def image_index(self) -> np.ndarray:
+        """``[N]`` int: which of ``image_names`` each pair was cut from."""
+        return np.arange(len(self.labels)) % max(len(self.image_names), 1)
 
     def inputs(self, grey: bool) -> tuple[np.ndarray, np.ndarray]:
         """The patches as the network sees them (grey ``[N,128,128,1]`` or RGB)."""
@@ -72,6 +81,18 @@ def latin_hypercube_labels(gamma: np.ndarray, n: int, rng: np.random.Generator) 
     return np.stack(cols, axis=1)
 
 
+def image_label(src, index: int) -> str:
+    """A readable name for image ``index`` of a source: its file name, else ``SOURCE[index]``."""
+    parts = getattr(src, "parts", None)
+    if parts is not None:  # a mixture: index i is part i % n_parts's image (i // n_parts) (prgflow.data.sources)
+        part = parts[index % len(parts)]
+        return image_label(part, (index // len(parts)) % len(part))
+    paths = getattr(src, "paths", None)
+    if paths is not None:
+        return os.path.basename(paths[index])
+    return f"{src.name}[{index}]"
+
+
 @lru_cache(maxsize=16)
 def frozen_set(
     name: str, n: int = DEFAULT_N, source: str = "embedded:test", seed: int = DEFAULT_SEED, da_strength: float = 1.0
@@ -81,11 +102,12 @@ def frozen_set(
     if n <= 0:
         raise InputError(f"a frozen set needs at least one pair, not n={n}")
     src = build_source(source)
-    images = []
+    images, names = [], []
     for i in range(len(src)) if len(src) < 1000 else range(min(64, n)):
         img = src.load(i)
         if img is not None:
             images.append(img)
+            names.append(image_label(src, i))
     if not images:
         raise DataError(f"no readable image in {source}")
     cfg = PairConfig(gamma=GAMMAS[gamma], da=AugmentConfig(strength=da_strength) if da else None)
@@ -100,7 +122,7 @@ def frozen_set(
         p2s.append(p2)
         hs.append(h)
     arr = lambda xs: np.stack(xs)  # noqa: E731
-    out = FrozenSet(name, gamma, da, arr(p1s), arr(p2s), arr(hs), source, seed)
+    out = FrozenSet(name, gamma, da, arr(p1s), arr(p2s), arr(hs), source, seed, tuple(names))
     for a in (out.p1, out.p2, out.labels):
         a.setflags(write=False)
     return out

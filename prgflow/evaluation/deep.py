@@ -6,6 +6,7 @@ import numpy as np
 import torch
 
 from prgflow.data.frozen import FrozenSet
+from prgflow.evaluation.per_image import per_image_rows
 from prgflow.metrics import summarize
 
 
@@ -26,12 +27,18 @@ def predict_patches(model: torch.nn.Module, p1: np.ndarray, p2: np.ndarray, batc
     return np.concatenate(out, axis=0)
 
 
-def evaluate_model(model: torch.nn.Module, sets: list[FrozenSet], grey: bool, name: str = "model") -> list[dict]:
-    """One row per set: the paper's columns (medians) plus mean, p90 and failure rate."""
+def evaluate_model(
+    model: torch.nn.Module, sets: list[FrozenSet], grey: bool, name: str = "model", per_image: bool = False
+) -> list[dict]:
+    """One row per set: the paper's columns (medians) plus mean, p90 and failure rate; with ``per_image``,
+    each set's row is followed by one row per source image (key ``image``; :mod:`prgflow.evaluation.per_image`)."""
     rows = []
     for fs in sets:
         p1, p2 = fs.inputs(grey)
         pred = predict_patches(model, p1, p2)
         summ = summarize(pred[:, :3], fs.labels)
-        rows.append({"model": name, "set": fs.name, "gamma": fs.gamma, "da": fs.da, "source": fs.source, **summ.as_dict()})
+        head = {"model": name, "set": fs.name, "gamma": fs.gamma, "da": fs.da, "source": fs.source}
+        rows.append({**head, **summ.as_dict()})
+        if per_image:
+            rows.extend(per_image_rows(pred, fs, head))
     return rows

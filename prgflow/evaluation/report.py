@@ -8,25 +8,55 @@ from prgflow.data.frozen import DEFAULT_N, SET_NAMES, frozen_set
 from prgflow.evaluation.deep import evaluate_model
 
 
-def evaluate_named_model(model: str, sets=SET_NAMES, n: int = DEFAULT_N, source: str = "embedded:test") -> list[dict]:
-    """Rows per frozen set; ``NAME+lk`` evaluates the network refined by Lucas-Kanade (:mod:`prgflow.refinement`)."""
+def evaluate_named_model(
+    model: str, sets=SET_NAMES, n: int = DEFAULT_N, source: str = "embedded:test", per_image: bool = False
+) -> list[dict]:
+    """Rows per frozen set (and, with ``per_image``, per source image of each set: rows with an ``image`` key);
+    ``NAME+lk`` evaluates the network refined by Lucas-Kanade (:mod:`prgflow.refinement`); a classical
+    baseline's name (:mod:`prgflow.baselines`) evaluates that baseline."""
+    from prgflow.baselines import BASELINES
     from prgflow.estimator import Estimator
     from prgflow.refinement.hybrid import REFINE_SUFFIX
 
+    if model in BASELINES:
+        return evaluate_baseline(model, sets, n, source, per_image)
     if model.endswith(REFINE_SUFFIX):
-        return evaluate_refined(model[: -len(REFINE_SUFFIX)], sets, n, source)
+        return evaluate_refined(model[: -len(REFINE_SUFFIX)], sets, n, source, per_image)
     est = Estimator.from_pretrained(model)
     frozen = [frozen_set(s, n, source) for s in sets]
-    rows = evaluate_model(est.model, frozen, est.grey, name=est.name)
+    rows = evaluate_model(est.model, frozen, est.grey, name=est.name, per_image=per_image)
     for r in rows:
         r.update(arch=est.spec.arch, size=est.spec.size, warps=est.spec.warps)
     return rows
 
 
-def evaluate_refined(inner: str, sets=SET_NAMES, n: int = DEFAULT_N, source: str = "embedded:test") -> list[dict]:
+def evaluate_baseline(
+    method: str, sets=SET_NAMES, n: int = DEFAULT_N, source: str = "embedded:test", per_image: bool = False
+) -> list[dict]:
+    """A classical baseline on the frozen sets, one pair at a time on one thread; rows add ms per pair (CPU)."""
+    from prgflow.evaluation.classical import predict_set
+    from prgflow.evaluation.per_image import per_image_rows
+    from prgflow.metrics import summarize
+
+    rows = []
+    for name in sets:
+        fs = frozen_set(name, n, source)
+        g1, g2 = fs.inputs(True)
+        pred, ms, _wall = predict_set(method, g1, g2)
+        head = {"model": method, "set": fs.name, "gamma": fs.gamma, "da": fs.da, "source": fs.source}
+        rows.append({**head, **summarize(pred, fs.labels).as_dict(), "ms_per_pair": ms})
+        if per_image:
+            rows.extend(per_image_rows(pred, fs, head))
+    return rows
+
+
+def evaluate_refined(
+    inner: str, sets=SET_NAMES, n: int = DEFAULT_N, source: str = "embedded:test", per_image: bool = False
+) -> list[dict]:
     """The refined estimator on the frozen sets; rows add ms per pair and which start won how often."""
     import time
 
+    from prgflow.evaluation.per_image import per_image_rows
     from prgflow.metrics import summarize
     from prgflow.refinement.hybrid import REFINE_SUFFIX, RefinedEstimator, resolve_inner
     from tqdm import tqdm
@@ -44,21 +74,28 @@ def evaluate_refined(inner: str, sets=SET_NAMES, n: int = DEFAULT_N, source: str
             preds.append(res.h)
             starts.extend(res.source.tolist())
         ms = 1000 * (time.perf_counter() - t0) / len(fs)
-        summ = summarize(np.concatenate(preds), fs.labels)
+        pred = np.concatenate(preds)
+        summ = summarize(pred, fs.labels)
         won = {k: starts.count(k) / len(starts) for k in sorted(set(starts))}
-        rows.append({"model": refined.name, "set": fs.name, "gamma": fs.gamma, "da": fs.da, "source": fs.source,
-                     **summ.as_dict(), "ms_per_pair": ms, "start_share": won})
+        head = {"model": refined.name, "set": fs.name, "gamma": fs.gamma, "da": fs.da, "source": fs.source}
+        rows.append({**head, **summ.as_dict(), "ms_per_pair": ms, "start_share": won})
+        if per_image:
+            rows.extend(per_image_rows(pred, fs, head))
     return rows
 
 
 def format_eval_table(rows: list[dict]) -> str:
-    head = (f"{'model':28s} {'set':13s} {'E_scale':>7s} {'E_trans':>7s} {'(true px)':>9s} "
+    """The rows as a text table; rows with an ``image`` key (per source image) get an image column."""
+    width = max([len(r.get("image", "")) for r in rows] + [0])
+    image_col = f" {'image':{width}s}" if width else ""
+    head = (f"{'model':28s} {'set':13s}{image_col} {'n':>5s} {'E_scale':>7s} {'E_trans':>7s} {'(true px)':>9s} "
             f"{'mean_s':>7s} {'mean_t':>7s} {'p90_s':>6s} {'p90_t':>6s} {'fail%':>6s}")
     lines = ["E_* in paper px (medians); true px = translation in pixels of the 300 px crop; "
              "fail = E_scale+E_trans > 10 px or no estimate", head]
     for r in rows:
+        image = f" {r.get('image', 'all'):{width}s}" if width else ""
         lines.append(
-            f"{r['model'][:28]:28s} {r['set']:13s} {r['e_scale']:7.2f} {r['e_trans']:7.2f} {r['e_trans_true_px']:9.2f} "
+            f"{r['model'][:28]:28s} {r['set']:13s}{image} {r['n']:5d} {r['e_scale']:7.2f} {r['e_trans']:7.2f} {r['e_trans_true_px']:9.2f} "
             f"{r['e_scale_mean']:7.2f} {r['e_trans_mean']:7.2f} {r['e_scale_p90']:6.2f} {r['e_trans_p90']:6.2f} "
             f"{100 * r['failure_rate']:6.1f}"
         )
