@@ -6,8 +6,7 @@ import numpy as np
 import torch
 
 from prgflow.data.frozen import FrozenSet
-from prgflow.evaluation.per_image import per_image_rows
-from prgflow.metrics import summarize
+from prgflow.evaluation.per_image import set_rows
 
 
 @torch.no_grad()
@@ -35,10 +34,5 @@ def evaluate_model(
     rows = []
     for fs in sets:
         p1, p2 = fs.inputs(grey)
-        pred = predict_patches(model, p1, p2)
-        summ = summarize(pred[:, :3], fs.labels)
-        head = {"model": name, "set": fs.name, "gamma": fs.gamma, "da": fs.da, "source": fs.source}
-        rows.append({**head, **summ.as_dict()})
-        if per_image:
-            rows.extend(per_image_rows(pred, fs, head))
+        rows.extend(set_rows(name, fs, predict_patches(model, p1, p2), per_image))
     return rows

@@ -35,18 +35,14 @@ def evaluate_baseline(
 ) -> list[dict]:
     """A classical baseline on the frozen sets, one pair at a time on one thread; rows add ms per pair (CPU)."""
     from prgflow.evaluation.classical import predict_set
-    from prgflow.evaluation.per_image import per_image_rows
-    from prgflow.metrics import summarize
+    from prgflow.evaluation.per_image import set_rows
 
     rows = []
     for name in sets:
         fs = frozen_set(name, n, source)
         g1, g2 = fs.inputs(True)
         pred, ms, _wall = predict_set(method, g1, g2)
-        head = {"model": method, "set": fs.name, "gamma": fs.gamma, "da": fs.da, "source": fs.source}
-        rows.append({**head, **summarize(pred, fs.labels).as_dict(), "ms_per_pair": ms})
-        if per_image:
-            rows.extend(per_image_rows(pred, fs, head))
+        rows.extend(set_rows(method, fs, pred, per_image, ms_per_pair=ms))
     return rows
 
 
@@ -56,8 +52,7 @@ def evaluate_refined(
     """The refined estimator on the frozen sets; rows add ms per pair and which start won how often."""
     import time
 
-    from prgflow.evaluation.per_image import per_image_rows
-    from prgflow.metrics import summarize
+    from prgflow.evaluation.per_image import set_rows
     from prgflow.refinement.hybrid import REFINE_SUFFIX, RefinedEstimator, resolve_inner
     from tqdm import tqdm
 
@@ -74,13 +69,8 @@ def evaluate_refined(
             preds.append(res.h)
             starts.extend(res.source.tolist())
         ms = 1000 * (time.perf_counter() - t0) / len(fs)
-        pred = np.concatenate(preds)
-        summ = summarize(pred, fs.labels)
         won = {k: starts.count(k) / len(starts) for k in sorted(set(starts))}
-        head = {"model": refined.name, "set": fs.name, "gamma": fs.gamma, "da": fs.da, "source": fs.source}
-        rows.append({**head, **summ.as_dict(), "ms_per_pair": ms, "start_share": won})
-        if per_image:
-            rows.extend(per_image_rows(pred, fs, head))
+        rows.extend(set_rows(refined.name, fs, np.concatenate(preds), per_image, ms_per_pair=ms, start_share=won))
     return rows
 
 
