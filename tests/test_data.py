@@ -121,3 +121,16 @@ def test_wrong_dtype_and_too_small_for_a_crop() -> None:
         frozen_set("gamma3-clean", 4)
     with pytest.raises(InputError, match="at least one pair"):
         frozen_set("gamma1-clean", 0)
+
+
+def test_flight_sets_add_a_gamma_without_changing_the_papers_sets() -> None:
+    # labels of the first pairs as drawn before the flight sets existed (seed 2020): every published number
+    # was measured on these sets, so a new gamma must not shift their seed streams
+    np.testing.assert_allclose(frozen_set("gamma1-clean", 3).labels[0], [-0.1642762948090989, -0.08244485114708106, -0.007095658503417934])
+    np.testing.assert_allclose(frozen_set("gamma2-clean", 3).labels[2], [0.4191648436496235, -0.3134785982700678, 0.2965236376249773])
+    f = frozen_set("flight-clean", 40)
+    assert f.gamma == "flight" and not f.da
+    assert np.all(np.abs(f.labels) <= GAMMAS["flight"])
+    # flight-like: translations span gamma1's range, zoom stays within +-1 %
+    assert np.abs(f.labels[:, 1:]).max() > 0.15 and np.abs(f.labels[:, 0]).max() <= 0.01
+    np.testing.assert_array_equal(f.labels, frozen_set("flight-da", 40).labels)

@@ -24,7 +24,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     import os
 
-    from prgflow.data import SET_NAMES
+    from prgflow.data import ALL_SET_NAMES, SET_NAMES
     from prgflow.deploy.loading import load_model
     from prgflow.deploy.runtime_accuracy import runtime_accuracy, runtime_accuracy_markdown
     from prgflow.deploy.runtimes import RUNTIMES, RuntimeConfig
@@ -37,9 +37,9 @@ def run(args: argparse.Namespace) -> int:
     if unknown or not names:
         raise InputError(f"unknown runtime(s) {unknown or names}; choose from {', '.join(RUNTIMES)}")
     sets = tuple(s.strip() for s in args.sets.split(",") if s.strip()) or SET_NAMES
-    bad = [s for s in sets if s not in SET_NAMES]
+    bad = [s for s in sets if s not in ALL_SET_NAMES]
     if bad:
-        raise InputError(f"unknown frozen set(s) {bad}; choose from {', '.join(SET_NAMES)}")
+        raise InputError(f"unknown frozen set(s) {bad}; choose from {', '.join(ALL_SET_NAMES)}")
     if args.pairs < 1 or args.threads < 0:
         raise InputError("--pairs must be >= 1 and --threads >= 0")
     model = load_model(args.model)

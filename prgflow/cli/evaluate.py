@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from prgflow.data.frozen import DEFAULT_N, SET_NAMES
+from prgflow.data.frozen import ALL_SET_NAMES, DEFAULT_N, SET_NAMES
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -13,7 +13,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                                  "baseline (fft, surf, orb, fast, brisk, harris, ecc)")
     p.add_argument("--n", type=int, default=DEFAULT_N, help="pairs per set")
     p.add_argument("--source", default="embedded:test", help="image source of the test pairs")
-    p.add_argument("--sets", nargs="+", default=list(SET_NAMES), choices=SET_NAMES)
+    p.add_argument("--sets", nargs="+", default=list(SET_NAMES), choices=ALL_SET_NAMES,
+                   help="frozen sets (default: the paper's four; flight-clean/flight-da: flight-like motion, almost no zoom)")
     p.add_argument("--per-image", action="store_true",
                    help="also split each set's errors by the source image its pairs were cut from")
     p.add_argument("--json", metavar="PATH", help="write rows as JSON")

@@ -1,7 +1,8 @@
 """Frozen evaluation sets: recreated bit-for-bit from a seed.
 
 Four standard sets, ``gamma1-clean``, ``gamma1-da``, ``gamma2-clean``,
-``gamma2-da``, each of ``n`` pairs cut from the *test* split of the embedded
+``gamma2-da`` (and, on request, ``flight-clean`` / ``flight-da``: the motion of
+simulated flights, translation as gamma1 but almost no zoom), each of ``n`` pairs cut from the *test* split of the embedded
 corpus (or any other source spec).  Pair ``i`` of a set uses its own generator
 ``default_rng([seed, gamma_id, i])`` and image ``i mod n_images``, so a set is
 the same on every machine and any prefix of it is a valid smaller set.  The DA
@@ -31,7 +32,12 @@ from prgflow.errors import DataError, InputError
 
 DEFAULT_SEED = 2020  # the paper's year; any fixed number would do
 DEFAULT_N = 1000
-SET_NAMES = ("gamma1-clean", "gamma1-da", "gamma2-clean", "gamma2-da")
+SET_NAMES = ("gamma1-clean", "gamma1-da", "gamma2-clean", "gamma2-da")  # the paper's four: the benchmark
+# sets beyond the paper, evaluated on request: flight-like motion (almost no zoom, see GAMMAS["flight"])
+EXTRA_SET_NAMES = ("flight-clean", "flight-da")
+ALL_SET_NAMES = SET_NAMES + EXTRA_SET_NAMES
+# each gamma's seed stream; fixed numbers, so adding a gamma never changes another's sets
+GAMMA_IDS = {"gamma1": 0, "gamma2": 1, "flight": 2}
 
 
 @dataclass(frozen=True)
@@ -67,8 +73,8 @@ class FrozenSet:
 
 def parse_set_name(name: str) -> tuple[str, bool]:
     gamma, _, kind = name.partition("-")
-    if gamma not in GAMMAS or kind not in ("clean", "da"):
-        raise InputError(f"unknown frozen set {name!r}; use one of {SET_NAMES}")
+    if gamma not in GAMMA_IDS or kind not in ("clean", "da"):
+        raise InputError(f"unknown frozen set {name!r}; use one of {ALL_SET_NAMES}")
     return gamma, kind == "da"
 
 
@@ -111,7 +117,7 @@ def frozen_set(
     if not images:
         raise DataError(f"no readable image in {source}")
     cfg = PairConfig(gamma=GAMMAS[gamma], da=AugmentConfig(strength=da_strength) if da else None)
-    gamma_id = sorted(GAMMAS).index(gamma)
+    gamma_id = GAMMA_IDS[gamma]
     labels = latin_hypercube_labels(np.asarray(GAMMAS[gamma]), n, np.random.default_rng([seed, gamma_id]))
     p1s, p2s, hs = [], [], []
     for i in range(n):

@@ -26,6 +26,9 @@ from prgflow.errors import InputError
 GAMMAS: dict[str, tuple[float, float, float]] = {
     "gamma1": (0.25, 0.20, 0.20),  # in-domain
     "gamma2": (0.50, 0.40, 0.40),  # out-of-domain (twice gamma1)
+    # the motion of a simulated flight's pairs (prgflow fly, 4 frames apart at 90 Hz): the oracle's
+    # labels over the five trajectories have |s| <= 0.011 and |t| <= 0.25, medians 0.001 / 0.02-0.05
+    "flight": (0.01, 0.20, 0.20),
 }
 
 CROP_SIZE = 300
