@@ -1,8 +1,8 @@
 # Shipped model resnet4-t2s2-large: re-train it from scratch, every stage in order, with
 #   prgflow train configs/resnet4-t2s2-large.yaml
 # (--resume continues after any stop; --set max_minutes=N gives each invocation a time budget),
-# then ship it with: prgflow publish runs/resnet4-t2s2-large/stage-7 resnet4-t2s2-large
-# Stages 5 to 7 stop each block's gradient at its input warp (detach_warps); the shipped run's first 500
+# then ship it with: prgflow publish runs/resnet4-t2s2-large/stage-8 resnet4-t2s2-large
+# Stages 5 to 8 stop each block's gradient at its input warp (detach_warps); the shipped run's first 500
 # steps of stage 5 had their schedule over 7,000 steps (shortened to 4,500 on a resume); stage 7 ended at
 # step 7,000 of its 10,000-step schedule (stopped for the time budget of its session).
 # stop_at_step: where a time budget ended that run (its learning-rate schedule spans max_steps).
@@ -38,3 +38,4 @@ stages:
   - {lr: 0.0002, warmup_steps: 100, max_steps: 4500, early_stopping_patience: 100000, checkpoint_every: 250, seed: 5, detach_warps: true}
   - {lr: 0.0002, warmup_steps: 100, max_steps: 8000, early_stopping_patience: 100000, checkpoint_every: 250, seed: 6, detach_warps: true, stop_at_step: 7345}
   - {lr: 0.00015, warmup_steps: 100, max_steps: 10000, early_stopping_patience: 100000, checkpoint_every: 250, seed: 7, detach_warps: true, stop_at_step: 7000}
+  - {lr: 0.0001, warmup_steps: 100, max_steps: 6500, early_stopping_patience: 100000, checkpoint_every: 250, seed: 8, detach_warps: true}

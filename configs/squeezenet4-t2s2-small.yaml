@@ -1,7 +1,7 @@
 # Shipped model squeezenet4-t2s2-small: re-train it from scratch, every stage in order, with
 #   prgflow train configs/squeezenet4-t2s2-small.yaml
 # (--resume continues after any stop; --set max_minutes=N gives each invocation a time budget),
-# then ship it with: prgflow publish runs/squeezenet4-t2s2-small/stage-3 squeezenet4-t2s2-small
+# then ship it with: prgflow publish runs/squeezenet4-t2s2-small/stage-4 squeezenet4-t2s2-small
 # Each block's gradient stops at its input warp (detach_warps): without it this stack did not learn
 # its translation (docs/results/not_shipped/); the shipped run's first 1,500 steps had their schedule
 # over 10,000 steps (shortened to 7,000 on a resume).
@@ -36,3 +36,4 @@ out_dir: runs/squeezenet4-t2s2-small
 stages:
   - {lr: 0.0004, warmup_steps: 100, max_steps: 11000, seed: 11, stop_at_step: 10909}
   - {lr: 0.0003, warmup_steps: 100, max_steps: 12000, early_stopping_patience: 100000, checkpoint_every: 250, seed: 13, grad_clip: 1.0, detach_warps: true}
+  - {lr: 0.00025, warmup_steps: 100, max_steps: 10000, early_stopping_patience: 100000, checkpoint_every: 250, seed: 14, grad_clip: 1.0, detach_warps: true}

@@ -1,9 +1,9 @@
 # Shipped model vanilla4-t2s2-large-gamma2: re-train it from scratch, every stage in order, with
 #   prgflow train configs/vanilla4-t2s2-large-gamma2.yaml
 # (--resume continues after any stop; --set max_minutes=N gives each invocation a time budget),
-# then ship it with: prgflow publish runs/vanilla4-t2s2-large-gamma2/stage-4 vanilla4-t2s2-large-gamma2
+# then ship it with: prgflow publish runs/vanilla4-t2s2-large-gamma2/stage-5 vanilla4-t2s2-large-gamma2
 # Curriculum: stages 1-3 are VanillaNet4 large on gamma1 (the recipe of configs/vanilla4-t2s2-large.yaml,
-# the shipped vanilla4-t2s2-large), stage 4 trains it on gamma2's larger warps. Stages 2-4 stop each
+# the shipped vanilla4-t2s2-large), stages 4 and 5 train it on gamma2's larger warps. Stages 2-5 stop each
 # block's gradient at its input warp (detach_warps); the shipped run's first 2,750 steps of stage 2 had
 # their schedule over 9,000 steps (shortened to 7,000 on a resume).
 # This is the recipe that made the shipped weights, on the embedded corpus (train split photographs
@@ -37,3 +37,4 @@ stages:
   - {lr: 0.0003, warmup_steps: 100, max_steps: 7000, early_stopping_patience: 100000, checkpoint_every: 250, seed: 8, detach_warps: true}
   - {lr: 0.0003, warmup_steps: 100, max_steps: 12000, early_stopping_patience: 100000, checkpoint_every: 250, seed: 10, detach_warps: true, stop_at_step: 11402}
   - {gamma: gamma2, lr: 0.0003, warmup_steps: 100, max_steps: 12000, early_stopping_patience: 100000, checkpoint_every: 250, seed: 12, detach_warps: true}
+  - {gamma: gamma2, lr: 0.0002, warmup_steps: 100, max_steps: 10000, early_stopping_patience: 100000, checkpoint_every: 250, seed: 15, detach_warps: true}
