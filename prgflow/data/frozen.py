@@ -1,9 +1,10 @@
 """Frozen evaluation sets: recreated bit-for-bit from a seed.
 
 Four standard sets, ``gamma1-clean``, ``gamma1-da``, ``gamma2-clean``,
-``gamma2-da`` (and, on request, ``flight-clean`` / ``flight-da``: the motion of
-simulated flights, translation as gamma1 but almost no zoom), each of ``n`` pairs cut from the *test* split of the embedded
-corpus (or any other source spec).  Pair ``i`` of a set uses its own generator
+``gamma2-da`` (and, on request, ``flight-clean`` / ``flight-da``: the motion
+of simulated flights, translation as gamma1 but almost no zoom), each of ``n``
+pairs cut from the *test* split of the embedded corpus (or any other source
+spec).  Pair ``i`` of a set uses its own generator
 ``default_rng([seed, gamma_id, i])`` and image ``i mod n_images``, so a set is
 the same on every machine and any prefix of it is a valid smaller set.  The DA
 set of a gamma shares crops and labels with its clean set (the augmentation
