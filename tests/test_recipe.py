@@ -126,7 +126,8 @@ def test_each_shipped_model_has_the_recipe_that_made_it(name):
     assert sorted({int(r["stage"]) for r in log}) == list(range(1, len(cfgs) + 1))
     last = cfgs[-1]
     for key in ("arch", "size", "warps", "resolution", "gamma", "da_strength", "lr", "lr_schedule", "warmup_steps",
-                "max_steps", "seed", "batch_size", "grad_clip", "detach_warps", "source"):
+                "max_steps", "seed", "batch_size", "grad_clip", "detach_warps", "source", "ema_decay",
+                "component_loss_weights"):
         if key in shipped:
             assert getattr(last, key) == shipped[key], (name, key)
 

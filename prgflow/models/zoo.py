@@ -90,6 +90,13 @@ HALF_FIT_HIDDEN = 16
 
 @lru_cache(maxsize=256)
 def model_widths(arch: str, size: str, warps: str, in_channels: int, resolution: int = PATCH_PX) -> Widths:
+    # the search builds (randomly initialised) candidates; fork_rng leaves the global RNG as it was, so a
+    # seeded model's initial weights do not depend on whether this cache was already warm in the process
+    with torch.random.fork_rng(devices=[]):
+        return _search_widths(arch, size, warps, in_channels, resolution)
+
+
+def _search_widths(arch: str, size: str, warps: str, in_channels: int, resolution: int) -> Widths:
     kinds = parse_warps(warps)
 
     def build(w: int, h: int) -> nn.Module:

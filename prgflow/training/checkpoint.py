@@ -1,6 +1,7 @@
 """Checkpoints: weights as safetensors, optimiser state apart, JSON as the commit point.
 
-A checkpoint at step N is ``ckpt-N.safetensors`` + ``ckpt-N.optim.pt`` +
+A checkpoint at step N is ``ckpt-N.safetensors`` + ``ckpt-N.optim.pt`` (+
+``ckpt-N.ema.safetensors``, the weight average, when training keeps one) +
 ``last.json`` (written last, atomically, naming them).  A crash at any moment
 leaves the previous checkpoint intact, so ``--resume`` loses at most one
 checkpoint interval.  Nothing is unpickled: weights are safetensors and the
@@ -47,17 +48,24 @@ def load_weights(model: torch.nn.Module, path: str) -> None:
     model.load_state_dict(state)
 
 
-def save_checkpoint(out_dir: str, step: int, model, optimizer, scheduler, state: dict, keep: int = 2) -> None:
+def save_checkpoint(
+    out_dir: str, step: int, model, optimizer, scheduler, state: dict, keep: int = 2, average=None
+) -> None:
+    """Write checkpoint ``step``; ``average``: the weight-averaged model, saved beside it when given."""
     os.makedirs(out_dir, exist_ok=True)
     weights = f"ckpt-{step:08d}.safetensors"
     optim = f"ckpt-{step:08d}.optim.pt"
     save_weights(model, os.path.join(out_dir, weights))
+    names = {"weights": weights, "optim": optim}
+    if average is not None:
+        names["ema"] = f"ckpt-{step:08d}.ema.safetensors"
+        save_weights(average, os.path.join(out_dir, names["ema"]))
     with atomic_path(os.path.join(out_dir, optim)) as tmp:
         torch.save({"optimizer": optimizer.state_dict(), "scheduler": scheduler.state_dict()}, tmp)
-    write_json_atomic(os.path.join(out_dir, "last.json"), {**state, "step": step, "weights": weights, "optim": optim})
-    ckpts = sorted(glob.glob(os.path.join(out_dir, "ckpt-*.safetensors")))
+    write_json_atomic(os.path.join(out_dir, "last.json"), {**state, "step": step, **names})
+    ckpts = sorted(glob.glob(os.path.join(out_dir, "ckpt-" + "[0-9]" * 8 + ".safetensors")))
     for old in ckpts[:-keep]:
-        for p in (old, old.replace(".safetensors", ".optim.pt")):
+        for p in (old, old.replace(".safetensors", ".optim.pt"), old.replace(".safetensors", ".ema.safetensors")):
             if os.path.exists(p):
                 os.unlink(p)
 
@@ -73,7 +81,9 @@ def read_last(out_dir: str) -> dict | None:
         raise CheckpointError(f"{path} is corrupt ({err}); delete it to start over or restore it") from None
 
 
-def load_checkpoint(out_dir: str, model, optimizer, scheduler) -> dict:
+def load_checkpoint(out_dir: str, model, optimizer, scheduler, average=None) -> dict:
+    """Restore the last checkpoint into ``model``, ``optimizer``, ``scheduler`` (and ``average``, the
+    weight-averaged model: from its saved copy, or from the live weights when the run kept none)."""
     state = read_last(out_dir)
     if state is None:
         raise CheckpointError(f"no checkpoint to resume in {out_dir} (no last.json)")
@@ -85,4 +95,9 @@ def load_checkpoint(out_dir: str, model, optimizer, scheduler) -> dict:
         raise CheckpointError(f"optimiser state {optim_path} is unreadable ({err})") from None
     optimizer.load_state_dict(blob["optimizer"])
     scheduler.load_state_dict(blob["scheduler"])
+    if average is not None:
+        if state.get("ema"):
+            load_weights(average, os.path.join(out_dir, state["ema"]))
+        else:
+            average.load_state_dict(model.state_dict())
     return state

@@ -41,6 +41,12 @@ class TrainConfig:
     grad_clip: float = 0.0
     loss: str = "supervised"  # supervised L2, or a photometric shorthand (prgflow.losses)
     block_loss_weight: float = 0.5  # weight of intermediate blocks' losses (final block: 1)
+    # per-component weights of the squared error [s, tx, ty(, yaw)] ([] = all 1); 2.0 on s makes the L2
+    # weigh errors as the metric's paper px do (E_scale = 90.5 |ds|, E_trans = 64 |dt|; 90.5^2 / 64^2 = 2)
+    component_loss_weights: list[float] = field(default_factory=list)
+    # exponential moving average of the weights (prgflow.training.ema; 0 = off, e.g. 0.999): validation,
+    # best.safetensors and so what `prgflow publish` ships are the averaged weights
+    ema_decay: float = 0.0
     # stop the gradient at each block's input warp: a block learns from its own loss only, not from
     # the later blocks' losses through the warps it sets (prgflow.models.stack; training only)
     detach_warps: bool = False
@@ -96,6 +102,10 @@ def config_from_dict(d: dict) -> TrainConfig:
     check_resolution(cfg.resolution)
     if cfg.batch_size < 1 or cfg.steps_per_epoch < 1:
         raise ConfigError("batch_size and steps_per_epoch must be positive")
+    if not 0.0 <= cfg.ema_decay < 1.0:
+        raise ConfigError(f"ema_decay must be 0 (off) or lie in (0, 1), e.g. 0.999, not {cfg.ema_decay}")
+    if any(not (w >= 0) for w in cfg.component_loss_weights):
+        raise ConfigError(f"component_loss_weights must be non-negative numbers, not {cfg.component_loss_weights}")
     if cfg.stop_at_step < 0:
         raise ConfigError(f"stop_at_step must be 0 (off) or a step, not {cfg.stop_at_step}")
     return cfg

@@ -30,6 +30,7 @@ from prgflow.losses.transforms import network_input
 from prgflow.models import count_params, create_model
 from prgflow.training.checkpoint import load_checkpoint, load_weights, read_last, save_checkpoint, save_weights
 from prgflow.training.config import TrainConfig
+from prgflow.training.ema import WeightAverage
 from prgflow.training.losses_hook import supervised_block_loss
 from prgflow.training.schedule import SCHEDULES
 
@@ -54,7 +55,8 @@ def build_loss(cfg: TrainConfig):
     if cfg.loss == "supervised":
 
         def loss_fn(preds, target, _x, model):
-            return supervised_block_loss(preds, target, model.component_masks(), cfg.block_loss_weight)
+            return supervised_block_loss(preds, target, model.component_masks(), cfg.block_loss_weight,
+                                         cfg.component_loss_weights)
 
         return loss_fn
     try:
@@ -111,8 +113,9 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict
     sched = torch.optim.lr_scheduler.LambdaLR(opt, lambda s: factor(s, total, cfg.warmup_steps, cfg.min_lr_ratio))
     state = {"best_val": math.inf, "best_step": -1, "epochs_without_improvement": 0, "stopped_early": False}
     step = 0
+    average = WeightAverage(model, cfg.ema_decay) if cfg.ema_decay else None
     if resume and read_last(cfg.out_dir):
-        state.update(load_checkpoint(cfg.out_dir, model, opt, sched))
+        state.update(load_checkpoint(cfg.out_dir, model, opt, sched, average.model if average else None))
         step = int(state["step"])
         log.info("resumed %s at step %d", cfg.out_dir, step)
     elif resume:
@@ -170,6 +173,8 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict
             opt.step()
             sched.step()
             step += 1
+            if average is not None:
+                average.update(model, step)
             loss_acc += loss.item()
             n_acc += 1
             pairs_window += x.shape[0] * world
@@ -190,12 +195,13 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict
                 t_window, pairs_window, loss_acc, n_acc = now, 0, 0.0, 0
             stop = False
             if step % cfg.steps_per_epoch == 0 or step == end:
-                row = evaluate_model(model, [val], cfg.grey)[0]
+                scored = average.model if average is not None else model  # what best.safetensors keeps
+                row = evaluate_model(scored, [val], cfg.grey)[0]
                 score = row["e_scale"] + row["e_trans"]
                 if score < state["best_val"]:
                     state.update(best_val=score, best_step=step, epochs_without_improvement=0)
                     if is_main:
-                        save_weights(model, os.path.join(cfg.out_dir, "best.safetensors"), {"step": step})
+                        save_weights(scored, os.path.join(cfg.out_dir, "best.safetensors"), {"step": step})
                 else:
                     state["epochs_without_improvement"] += 1
                 state["last_val"] = {"e_scale": row["e_scale"], "e_trans": row["e_trans"]}
@@ -212,7 +218,8 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict
             out_of_time = cfg.max_minutes and (time.time() - t_start) / 60 > cfg.max_minutes
             if is_main and (step % cfg.checkpoint_every == 0 or stop or step == end or out_of_time):
                 state["params"] = count_params(model)
-                save_checkpoint(cfg.out_dir, step, model, opt, sched, state)
+                save_checkpoint(cfg.out_dir, step, model, opt, sched, state,
+                                average=average.model if average is not None else None)
             if stop or out_of_time:
                 break
     finally:
