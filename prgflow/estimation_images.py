@@ -1,24 +1,99 @@
 """Two image files -> one estimate (what ``prgflow estimate`` does).
 
+What is accepted (checked where the files are read, before the model loads):
+    files      any format OpenCV decodes (PNG, JPEG, TIFF, BMP, WebP, PGM/PPM ...);
+               the first page of a multi-page TIFF.  A folder, a missing,
+               unreadable, empty (0 bytes) or undecodable file is refused.
+    samples    8-bit (as is), 16-bit (``v / 257``, so 65535 -> 255) or float
+               32/64-bit with every value finite and in [0, 1] (``v * 255``);
+               float images with NaN / inf or values outside [0, 1], signed or
+               32-bit integer images are refused (no silent clipping).
+    channels   grey, grey + alpha, BGR or BGRA as stored (alpha is ignored);
+               read as RGB, then the network's own input (grey luma or RGB).
+    size       both images the same size; ``--fit crop`` needs at least 128 px
+               on each side, ``--fit resize`` at least 32 px.
+
 What is done to images of other sizes (documented choice):
     ``crop``   the centre 128 x 128 patch of each image (pixels unchanged, so
                the shift in pixels is ``150 t``); images must be >= 128 px.
     ``resize`` the centre ``L x L`` square (``L`` = short side) resized to
                128 x 128 (shift in original pixels is ``150 t L / 128``).
-16-bit, grey and RGB(A) images are read as RGB uint8; both images must have
-the same size.
 """
 
 from __future__ import annotations
+
+import os
 
 import cv2
 import numpy as np
 
 from prgflow.data.pairs import PATCH_SIZE
-from prgflow.data.sources import read_image_rgb
-from prgflow.errors import InputError
+from prgflow.errors import DataError, InputError
 
 FIT_MODES = ("crop", "resize")
+MIN_RESIZE_SIDE = 32
+ACCEPTED = "8- or 16-bit integer, or float in [0, 1]"
+
+
+def check_image_path(path: str, what: str) -> None:
+    """Refuse, by name, a path that cannot be an image file (before anything is decoded)."""
+    if not isinstance(path, (str, os.PathLike)) or not os.fspath(path):
+        raise InputError(f"{what}: empty path; give an image file")
+    path = os.fspath(path)
+    if os.path.isdir(path):
+        raise InputError(f"{what} {path}: is a folder, not an image file; give an image file")
+    if not os.path.exists(path):
+        raise DataError(f"{what} {path}: image file not found")
+    if not os.path.isfile(path):
+        raise InputError(f"{what} {path}: is not a regular file; give an image file")
+    if not os.access(path, os.R_OK):
+        raise DataError(f"{what} {path}: cannot be read (permission denied)")
+    if os.path.getsize(path) == 0:
+        raise DataError(f"{what} {path}: is empty (0 bytes), not an image")
+
+
+def read_image(path: str, what: str = "image") -> np.ndarray:
+    """Read an image file as ``H x W x 3`` uint8 RGB by the rules above; :class:`DataError` / :class:`InputError` naming it."""
+    check_image_path(path, what)
+    try:
+        data = np.fromfile(path, dtype=np.uint8)
+    except OSError as err:
+        raise DataError(f"{what} {path}: cannot be read ({err.strerror or err})") from None
+    img = cv2.imdecode(data, cv2.IMREAD_UNCHANGED)
+    if img is None:
+        raise DataError(f"{what} {path}: not an image OpenCV can decode (corrupt, truncated or another kind of file)")
+    return _channels_to_rgb(_to_uint8(img, path, what), path, what)
+
+
+def _channels_to_rgb(img: np.ndarray, path: str, what: str) -> np.ndarray:
+    """Grey / grey+alpha / BGR / BGRA (OpenCV's order) -> RGB with the original sample type."""
+    if img.ndim == 2:
+        return np.repeat(img[..., None], 3, axis=-1)
+    if img.ndim == 3 and img.shape[-1] in (1, 2):
+        return np.repeat(img[..., :1], 3, axis=-1)
+    if img.ndim == 3 and img.shape[-1] in (3, 4):
+        return np.ascontiguousarray(img[..., 2::-1])  # BGR(A) -> RGB, alpha dropped
+    raise DataError(f"{what} {path}: cannot use an image of shape {img.shape}; give a grey, RGB or RGBA image")
+
+
+def _to_uint8(img: np.ndarray, path: str, what: str) -> np.ndarray:
+    """The sample rule of the module docstring, on the image as decoded (any channels) -> uint8."""
+    if img.dtype == np.uint8:
+        return np.ascontiguousarray(img)
+    if img.dtype == np.uint16:
+        return np.round(img / 257.0).astype(np.uint8)
+    if img.dtype.kind == "f":
+        bad = (~np.isfinite(img)).reshape(img.shape[0], img.shape[1], -1).any(axis=-1)  # per pixel, any channel
+        if bad.any():
+            n = int(bad.sum())
+            raise InputError(f"{what} {path}: {n} pixel{' is' if n == 1 else 's are'} NaN or infinite; "
+                             f"give an image of finite values ({ACCEPTED})")
+        lo, hi = float(img.min()), float(img.max())
+        if lo < 0.0 or hi > 1.0:
+            raise InputError(f"{what} {path}: float values span [{lo:.4g}, {hi:.4g}], outside [0, 1]; "
+                             "save float images scaled to [0, 1], or as 8- or 16-bit integers")
+        return np.round(img * 255.0).astype(np.uint8)
+    raise InputError(f"{what} {path}: {img.dtype} samples are not supported; give an image of {ACCEPTED} samples")
 
 
 def centre_patch(img: np.ndarray, fit: str) -> tuple[np.ndarray, float]:
@@ -26,13 +101,13 @@ def centre_patch(img: np.ndarray, fit: str) -> tuple[np.ndarray, float]:
     h, w = img.shape[:2]
     if fit == "crop":
         if h < PATCH_SIZE or w < PATCH_SIZE:
-            raise InputError(f"image is {w}x{h} px; --fit crop needs at least 128 x 128 (try --fit resize)")
+            raise InputError(f"image is {w}x{h} px; --fit crop needs at least 128 x 128 px (try --fit resize)")
         y0, x0 = (h - PATCH_SIZE) // 2, (w - PATCH_SIZE) // 2
         return img[y0 : y0 + PATCH_SIZE, x0 : x0 + PATCH_SIZE], 1.0
     if fit == "resize":
         side = min(h, w)
-        if side < 32:
-            raise InputError(f"image is {w}x{h} px, too small to estimate motion (need >= 32 px)")
+        if side < MIN_RESIZE_SIDE:
+            raise InputError(f"image is {w}x{h} px, too small to estimate motion (--fit resize needs >= 32 px on each side)")
         y0, x0 = (h - side) // 2, (w - side) // 2
         sq = img[y0 : y0 + side, x0 : x0 + side]
         interp = cv2.INTER_AREA if side > PATCH_SIZE else cv2.INTER_CUBIC
@@ -43,11 +118,23 @@ def centre_patch(img: np.ndarray, fit: str) -> tuple[np.ndarray, float]:
 def estimate_images(
     path1: str, path2: str, model: str = "resnet4-t2s2-large", fit: str = "crop", device=None, refine: bool = False
 ) -> dict:
-    from prgflow.estimator import Estimator
+    """Estimate ``s, tx, ty`` from image file ``path1`` to ``path2`` (files as the module docstring accepts).
 
-    img1, img2 = read_image_rgb(path1), read_image_rgb(path2)
+    Convention: content of image 1 at normalised ``x`` appears in image 2 at
+    ``H x`` (:mod:`prgflow.estimator`); ``tx_px, ty_px`` are in pixels of the
+    input images (right, down).  Everything is checked before the model loads.
+    """
+    from prgflow.estimator import Estimator, resolve_device
+
+    if fit not in FIT_MODES:
+        raise InputError(f"fit must be one of {FIT_MODES}, not {fit!r}")
+    check_image_path(path1, "image1")
+    check_image_path(path2, "image2")
+    resolve_device(device)
+    img1, img2 = read_image(path1, "image1"), read_image(path2, "image2")
     if img1.shape != img2.shape:
-        raise InputError(f"{path1} is {img1.shape[1]}x{img1.shape[0]} but {path2} is {img2.shape[1]}x{img2.shape[0]}; give two images of the same size")
+        raise InputError(f"{path1} is {img1.shape[1]}x{img1.shape[0]} but {path2} is {img2.shape[1]}x{img2.shape[0]}; "
+                         "give two images of the same size")
     p1, scale = centre_patch(img1, fit)
     p2, _ = centre_patch(img2, fit)
     est = Estimator.from_pretrained(model, device=device)

@@ -28,31 +28,50 @@ from prgflow.errors import CheckpointError, InputError
 from prgflow.metrics import TRUE_TRANS_PX
 from prgflow.models import ModelSpec, create_model_from_spec
 from prgflow.models.budget import Widths
-from prgflow.training.checkpoint import load_weights
+from prgflow.models.weights import last_weights, load_weights, read_json_mapping
 
 PRETRAINED_DIR = os.path.join(os.path.dirname(__file__), "pretrained")
 
 
-def _read_json(path: str) -> dict:
+CONFIG_KEYS = ("arch", "size", "warps")  # what a model's config.json must name
+
+
+def _read_eval(path: str) -> list:
+    """A shipped model's ``eval.json`` (a list of rows); missing -> ``[]``."""
+    if not os.path.isfile(path):
+        return []
     try:
         with open(path, encoding="utf-8") as f:
-            return json.load(f)
-    except (OSError, json.JSONDecodeError) as err:
-        raise CheckpointError(f"cannot read {path}: {err}") from None
+            rows = json.load(f)
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
+        raise CheckpointError(f"cannot read eval file {path}: {err}") from None
+    return rows if isinstance(rows, list) else []
 
 
-def spec_from_config(cfg: dict) -> ModelSpec:
-    """Model spec from a training ``config.json`` (optionally with solved widths)."""
+def _read_config(path: str) -> dict:
+    return read_json_mapping(path, "model config", CONFIG_KEYS)
+
+
+def spec_from_config(cfg: dict, where: str = "config.json") -> ModelSpec:
+    """Model spec from a training ``config.json`` (optionally with solved widths); CheckpointError if malformed."""
+    if not isinstance(cfg, dict):
+        raise CheckpointError(f"{where} must hold a JSON object, got {type(cfg).__name__}")
+    missing = [k for k in CONFIG_KEYS if k not in cfg]
+    if missing:
+        raise CheckpointError(f"{where} lacks {', '.join(repr(k) for k in missing)}; restore it or re-train")
     w = cfg.get("widths")
-    return ModelSpec(
-        arch=cfg["arch"],
-        size=cfg["size"],
-        warps=cfg["warps"],
-        in_channels=1 if cfg.get("grey", True) else 3,
-        inverse_compositional=cfg.get("inverse_compositional", True),
-        widths=Widths(**w) if w else None,
-        resolution=int(cfg.get("resolution", 128)),
-    )
+    try:
+        return ModelSpec(
+            arch=cfg["arch"],
+            size=cfg["size"],
+            warps=cfg["warps"],
+            in_channels=1 if cfg.get("grey", True) else 3,
+            inverse_compositional=cfg.get("inverse_compositional", True),
+            widths=Widths(**w) if w else None,
+            resolution=int(cfg.get("resolution", 128)),
+        )
+    except (TypeError, ValueError) as err:
+        raise CheckpointError(f"{where} has a malformed field ({err}); restore it or re-train") from None
 
 
 def _resolve(name_or_path: str) -> tuple[str, dict, str]:
@@ -60,15 +79,15 @@ def _resolve(name_or_path: str) -> tuple[str, dict, str]:
     is_name = os.sep not in name_or_path and not name_or_path.startswith(".")
     if is_name and os.path.isdir(os.path.join(PRETRAINED_DIR, name_or_path)):
         d = os.path.join(PRETRAINED_DIR, name_or_path)
-        return os.path.join(d, "model.safetensors"), _read_json(os.path.join(d, "config.json")), name_or_path
+        return os.path.join(d, "model.safetensors"), _read_config(os.path.join(d, "config.json")), name_or_path
     if os.path.isdir(name_or_path):
         d = name_or_path
         for cand in ("model.safetensors", "best.safetensors"):
             if os.path.isfile(os.path.join(d, cand)):
-                return os.path.join(d, cand), _read_json(os.path.join(d, "config.json")), os.path.basename(d.rstrip("/"))
+                return os.path.join(d, cand), _read_config(os.path.join(d, "config.json")), os.path.basename(d.rstrip("/"))
         last = os.path.join(d, "last.json")
         if os.path.isfile(last):
-            return os.path.join(d, _read_json(last)["weights"]), _read_json(os.path.join(d, "config.json")), d
+            return last_weights(d), _read_config(os.path.join(d, "config.json")), d
         raise CheckpointError(f"{d} holds no model.safetensors, best.safetensors or last.json")
     if name_or_path.endswith(".safetensors"):
         if not os.path.isfile(name_or_path):
@@ -76,33 +95,100 @@ def _resolve(name_or_path: str) -> tuple[str, dict, str]:
         cfg_path = os.path.join(os.path.dirname(os.path.abspath(name_or_path)), "config.json")
         if not os.path.isfile(cfg_path):
             raise CheckpointError(f"{name_or_path} needs its config.json beside it (arch, size, warps, grey)")
-        return name_or_path, _read_json(cfg_path), os.path.basename(name_or_path)
+        return name_or_path, _read_config(cfg_path), os.path.basename(name_or_path)
     known = ", ".join(p["name"] for p in Estimator.list_pretrained()) or "none installed"
     raise CheckpointError(f"no pretrained model or path {name_or_path!r}; shipped models: {known}")
 
 
+PATCH_RULE = (
+    "patches are [..., 128, 128] (grey) or [..., 128, 128, 1|3] (grey / RGB) NumPy arrays of uint8 (0..255), "
+    "uint16 (0..65535) or float (0..1)"
+)
+
+
+def _patch_values(a: np.ndarray, what: str) -> np.ndarray:
+    """The one value rule: uint8 / 255, uint16 / 65535, float as is but only inside [0, 1]; -> float32."""
+    if a.dtype == np.uint8:
+        return a.astype(np.float32) / 255.0
+    if a.dtype == np.uint16:
+        return a.astype(np.float32) / 65535.0
+    if a.dtype.kind != "f":
+        raise InputError(f"{what} has dtype {a.dtype}; {PATCH_RULE} (convert with .astype(np.uint8) for 0..255 data)")
+    finite = np.isfinite(a)
+    if not finite.all():
+        raise InputError(f"{what} contains {int((~finite).sum())} NaN or infinite values; give finite values in [0, 1]")
+    lo, hi = float(a.min()), float(a.max())
+    if lo < -1e-6 or hi > 1.0 + 1e-6:
+        raise InputError(
+            f"{what} holds float values in [{lo:.4g}, {hi:.4g}], outside [0, 1]; float patches must lie in [0, 1] "
+            "(divide 0..255 data by 255, or pass uint8; shift zero-centred data by +0.5)"
+        )
+    return np.clip(a, 0.0, 1.0).astype(np.float32)
+
+
 def as_patch_batch(p: np.ndarray, what: str) -> np.ndarray:
-    """``[..., 128, 128]`` or ``[..., 128, 128, C]`` (C in 1, 3) of any dtype -> float32 in [0, 1], channels last."""
-    a = np.asarray(p)
+    """Validate patches by the one rule of this API and return them as float32 in [0, 1], channels last.
+
+    Accepted (``PATCH_RULE``): ``[..., 128, 128]`` (grey) or
+    ``[..., 128, 128, C]`` with ``C`` in (1, 3) (grey / RGB), any number of
+    leading batch axes (at least one patch); dtype uint8 (0..255, divided by
+    255), uint16 (0..65535, divided by 65535) or float (values in [0, 1],
+    finite).  Anything else (other integer types, bool, complex, objects,
+    float outside [0, 1], NaN / inf, an empty batch) is an :class:`InputError`
+    naming ``what``.  Returns ``[..., 128, 128, C]``.
+    """
+    if isinstance(p, (str, bytes)) or p is None:
+        raise InputError(f"{what} must be a NumPy array of patches, got {type(p).__name__}; {PATCH_RULE}")
+    try:
+        a = np.asarray(p)
+    except (ValueError, TypeError) as err:  # ragged lists
+        raise InputError(f"{what} cannot be read as an array ({err}); {PATCH_RULE}") from None
     if a.ndim >= 2 and a.shape[-2:] == (PATCH_SIZE, PATCH_SIZE):
         a = a[..., None]
     if a.ndim < 3 or a.shape[-3:-1] != (PATCH_SIZE, PATCH_SIZE) or a.shape[-1] not in (1, 3):
         raise InputError(
-            f"{what} must be 128 x 128 patches shaped [..., 128, 128] or [..., 128, 128, 1|3], got {a.shape}; "
-            "for larger images use Estimator.estimate_images"
+            f"{what} has shape {a.shape}; {PATCH_RULE}. For image files of any size use "
+            "prgflow.estimation_images.estimate_images (or `prgflow estimate`), which cuts the patches"
         )
-    if a.dtype == np.uint8:
-        out = a.astype(np.float32) / 255.0
-    elif a.dtype == np.uint16:
-        out = a.astype(np.float32) / 65535.0
-    elif np.issubdtype(a.dtype, np.floating):
-        if not np.all(np.isfinite(a)):
-            raise InputError(f"{what} contains NaN or inf")
-        out = a.astype(np.float32)
-        if out.max(initial=0.0) > 1.0:
-            out = out / 255.0
-    else:
-        raise InputError(f"{what} has dtype {a.dtype}; give uint8, uint16 or float patches")
+    if a.size == 0:
+        raise InputError(f"{what} holds no patches (shape {a.shape}); give at least one 128 x 128 patch")
+    return _patch_values(a, what)
+
+
+def resolve_device(device: "str | torch.device | None") -> torch.device:
+    """``None`` / ``"auto"`` -> CUDA when available, else CPU; else the named device, checked to exist here.
+
+    Accepted: ``cpu``, ``cuda``, ``cuda:N`` (N below the number of GPUs) and
+    ``mps`` where this PyTorch build and machine have them.  Anything else is an
+    :class:`InputError` that names the value and lists what is available.
+    """
+    if device is None or (isinstance(device, str) and device.strip().lower() in ("", "auto")):
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    available = _available_devices()
+    try:
+        dev = torch.device(device.strip().lower() if isinstance(device, str) else device)
+    except (RuntimeError, TypeError, ValueError):
+        raise InputError(f"device {device!r} is not a device name; available here: {', '.join(available)}") from None
+    if dev.type == "cpu":
+        return dev
+    if dev.type == "cuda" and torch.cuda.is_available() and (dev.index is None or dev.index < torch.cuda.device_count()):
+        return dev
+    if dev.type == "mps" and _mps_available():
+        return dev
+    raise InputError(f"device {device!r} is not available in this PyTorch build / on this machine; available: {', '.join(available)}")
+
+
+def _mps_available() -> bool:
+    mps = getattr(torch.backends, "mps", None)
+    return bool(mps is not None and mps.is_available())
+
+
+def _available_devices() -> list[str]:
+    out = ["cpu"]
+    if torch.cuda.is_available():
+        out += ["cuda"] + [f"cuda:{i}" for i in range(torch.cuda.device_count())]
+    if _mps_available():
+        out.append("mps")
     return out
 
 
@@ -115,11 +201,18 @@ class Estimator:
     meta: dict
 
     @classmethod
-    def from_pretrained(cls, name_or_path: str, device: str | None = None) -> "Estimator":
-        weights, cfg, name = _resolve(name_or_path)
-        spec = spec_from_config(cfg)
-        dev = torch.device(device or ("cuda" if torch.cuda.is_available() else "cpu"))
-        model = create_model_from_spec(spec)
+    def from_pretrained(cls, name_or_path: str, device: "str | torch.device | None" = None) -> "Estimator":
+        """Load a shipped model (by name), a run folder or a ``.safetensors`` file; ``device`` as :func:`resolve_device`."""
+        if not isinstance(name_or_path, (str, os.PathLike)) or not str(name_or_path):
+            raise CheckpointError(f"model must be a shipped model name or a path, got {name_or_path!r}")
+        dev = resolve_device(device)  # checked before any file is read
+        weights, cfg, name = _resolve(os.fspath(name_or_path))
+        spec = spec_from_config(cfg, f"the config.json of {name_or_path}")
+        try:
+            model = create_model_from_spec(spec)
+        except (KeyError, ValueError, TypeError) as err:
+            raise CheckpointError(f"the config.json of {name_or_path} describes no buildable model ({err}); "
+                                  "check arch/size/warps") from None
         load_weights(model, weights)
         model.eval().to(dev)
         return cls(model, spec, name, dev, cfg)
@@ -134,8 +227,8 @@ class Estimator:
             d = os.path.join(PRETRAINED_DIR, name)
             if not os.path.isfile(os.path.join(d, "model.safetensors")):
                 continue
-            cfg = _read_json(os.path.join(d, "config.json"))
-            ev = _read_json(os.path.join(d, "eval.json")) if os.path.isfile(os.path.join(d, "eval.json")) else []
+            cfg = read_json_mapping(os.path.join(d, "config.json"), "model config", CONFIG_KEYS)
+            ev = _read_eval(os.path.join(d, "eval.json"))
             out.append({"name": name, "arch": cfg["arch"], "size": cfg["size"], "warps": cfg["warps"],
                         "resolution": int(cfg.get("resolution", 128)), "grey": cfg.get("grey", True),
                         "gamma": cfg.get("gamma"), "trained_steps": cfg.get("trained_steps"),
@@ -148,10 +241,10 @@ class Estimator:
 
     @torch.no_grad()
     def estimate(self, p1: np.ndarray, p2: np.ndarray, batch_size: int = 256) -> np.ndarray:
-        """Pseudo-similarity ``[..., 3]`` (s, tx, ty) from patch ``p1`` to patch ``p2``."""
-        a, b = as_patch_batch(p1, "p1"), as_patch_batch(p2, "p2")
-        if a.shape != b.shape:
-            raise InputError(f"p1 {a.shape} and p2 {b.shape} must have the same shape")
+        """Pseudo-similarity ``[..., 3]`` (s, tx, ty) from patch ``p1`` to patch ``p2`` (patches as :func:`as_patch_batch`)."""
+        a, b = _checked_pair(p1, p2)
+        if isinstance(batch_size, bool) or not isinstance(batch_size, (int, np.integer)) or batch_size < 1:
+            raise InputError(f"batch_size must be a positive integer, got {batch_size!r}")
         lead = a.shape[:-3]
         a = a.reshape(-1, *a.shape[-3:])
         b = b.reshape(-1, *b.shape[-3:])
@@ -164,24 +257,31 @@ class Estimator:
         return np.concatenate(outs, axis=0).reshape(*lead, 3)
 
     def estimate_with_confidence(self, p1: np.ndarray, p2: np.ndarray, refine: bool = True) -> tuple[np.ndarray, np.ndarray]:
-        """``(h [N, 3], confidence [N])`` for batches ``[N, 128, 128, C]`` (or ``([3], [1])`` for one pair).
+        """``(h [N, 3], confidence [N])`` for patches as :func:`as_patch_batch` (one pair gives ``[1, 3]``, ``[1]``).
 
         ``refine=True`` polishes the network's estimate with Lucas-Kanade
         (:class:`prgflow.refinement.RefinedEstimator`); the confidence is the
         calibrated probability that ``E_scale + E_trans`` is at most a few paper
-        px (:mod:`prgflow.refinement.confidence`), 0 where there is no estimate.
+        px (:mod:`prgflow.refinement.confidence`), times the pair's
+        certifiability (below 0.5 when the patches lack the texture that could
+        confirm the estimate, a ramp or a flat wall, or when the alignment
+        score itself peaks more than 2 paper px away); 0 where there is no
+        estimate.
         """
-        from prgflow.refinement import RefinedEstimator, alignment_score, confidence_from_zncc, load_calibration
-        from prgflow.refinement.hybrid import _grey_batch
+        from prgflow.refinement import RefinedEstimator, alignment_score, load_calibration
+        from prgflow.refinement.confidence import certifiability_batch, confidence_from_zncc
 
-        g1, g2 = _grey_batch(p1, "p1"), _grey_batch(p2, "p2")
+        a, b = _checked_pair(p1, p2)
+        a, b = a.reshape(-1, *a.shape[-3:]), b.reshape(-1, *b.shape[-3:])
+        g1, g2 = _grey_uint8(a), _grey_uint8(b)  # what the refinement and the score see
         if refine:
             res = RefinedEstimator(self, self.name + "+lk", batched=True).estimate_with_score(g1, g2)
             h, zncc = res.h, res.zncc
         else:
-            h = self.estimate(p1, p2).reshape(-1, 3)  # the network's own input path (float luma)
-            zncc = np.array([alignment_score(a, b, hk)[0] for a, b, hk in zip(g1, g2, h)])
-        return h, confidence_from_zncc(zncc, load_calibration())
+            h = self.estimate(a, b).reshape(-1, 3)  # the network's own input path (float luma)
+            zncc = np.array([alignment_score(x, y, hk)[0] for x, y, hk in zip(g1, g2, h)])
+        cal = load_calibration()
+        return h, confidence_from_zncc(zncc, cal, certifiability_batch(g1, g2, h, cal))
 
     def _match_channels(self, x: np.ndarray) -> np.ndarray:
         if self.grey and x.shape[-1] == 3:  # ITU-R 601 luma, as in training
@@ -199,3 +299,22 @@ class Estimator:
         """
         h = np.asarray(h, dtype=np.float64)
         return np.concatenate([h[..., :1], h[..., 1:3] * TRUE_TRANS_PX * patch_scale], axis=-1)
+
+
+def _checked_pair(p1: np.ndarray, p2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Both patch arguments through :func:`as_patch_batch`, with the same batch shape and channel count."""
+    a, b = as_patch_batch(p1, "p1"), as_patch_batch(p2, "p2")
+    if a.shape != b.shape:
+        raise InputError(
+            f"p1 {np.shape(p1)} and p2 {np.shape(p2)} must have the same shape (same batch, same channels); "
+            "p1[k] is paired with p2[k]"
+        )
+    return a, b
+
+
+def _grey_uint8(x: np.ndarray) -> np.ndarray:
+    """``[N, 128, 128, C]`` float in [0, 1] -> ``[N, 128, 128]`` uint8 grey (ITU-R 601 luma for RGB, as OpenCV)."""
+    from prgflow.baselines.base import as_grey_patch
+
+    u8 = np.round(x * 255.0).astype(np.uint8)  # uint8 input comes back exactly
+    return np.stack([as_grey_patch(p) for p in u8])

@@ -10,6 +10,10 @@ Conventions (frames are written everywhere as ``a_T_b``: maps b-coordinates to a
     IMU: ``gyro`` rad/s and ``accel`` m/s^2 (specific force: reads +9.81 z when
         level and still) and ``mag`` (any unit, direction matters) in body frame.
     range: distance along body -z to the ground (sonar), metres; NaN = dropout.
+
+Damaged logs (gaps, NaN runs, cut files, bad frames) are refused or repaired
+per sensor by :func:`prgflow.logpolicy.apply_policy`; what a repair dropped,
+bridged or held is counted in ``FlightLog.issues``.
 """
 
 from __future__ import annotations
@@ -40,6 +44,8 @@ class FlightLog:
     gt_quat: np.ndarray | None = None  # [G, 4] W_q_B, (w, x, y, z)
     image_size: tuple[int, int] = (640, 480)  # (width, height)
     meta: dict = field(default_factory=dict)
+    # {sensor: {what: count}} of samples / frames dropped, bridged or held (prgflow.logpolicy)
+    issues: dict = field(default_factory=dict)
 
     def __len__(self) -> int:
         return len(self.cam_t)

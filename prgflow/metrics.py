@@ -1,4 +1,4 @@
-"""Benchmark metrics (pure NumPy), PROTOCOL.md "Metrics".
+"""Benchmark metrics (pure NumPy), docs/protocol.md, "Metrics".
 
 Units: "paper px" are the paper's pixels: ``E_scale = |ds| * 90.5`` (half
 diagonal of the 128 x 128 patch, sqrt(64^2 + 64^2)) and ``E_trans = 64 * |dt|``.

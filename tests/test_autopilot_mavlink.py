@@ -21,12 +21,10 @@ from prgflow.errors import ConfigError
 from prgflow.odometry.flow_estimators import build_flow_estimator
 from prgflow.odometry.oracle import camera_poses_at
 from prgflow.odometry.pipeline import PipelineConfig, run_odometry
+from prgflow.simulation import simulate_flight
+from prgflow.simulation.camera import DOWNWARD_B_T_C
 
-pytest.importorskip("prgflow.simulation")
-mavutil = pytest.importorskip("pymavlink.mavutil")
-
-from prgflow.simulation import simulate_flight  # noqa: E402
-from prgflow.simulation.camera import DOWNWARD_B_T_C  # noqa: E402
+mavutil = pytest.importorskip("pymavlink.mavutil")  # a third-party extra (prgflow[mavlink]), not our module
 
 FLIGHT = dict(trajectory="line", seed=0, duration=4.0)  # accelerates to ~0.9 m/s, tilting: flow and rotation
 CONFIG = PipelineConfig()

@@ -2,11 +2,7 @@
 
 import json
 
-import pytest
-
 from prgflow.cli.main import main
-
-pytest.importorskip("prgflow.simulation")
 
 REQUIRED = {"trajectory", "length_m", "rmse_m", "err_x_m", "err_y_m", "err_z_m", "alignment", "frames_per_s"}
 

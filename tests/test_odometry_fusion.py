@@ -169,7 +169,6 @@ def test_bad_inputs_and_config_are_clear_errors():
 
 
 def test_fly_with_eskf_end_to_end(tmp_path, capsys):
-    pytest.importorskip("prgflow.simulation")
     from prgflow.cli.main import main
 
     out, js, cfg = tmp_path / "fly", tmp_path / "rows.json", tmp_path / "sensors.json"
@@ -190,7 +189,7 @@ def test_fly_with_eskf_end_to_end(tmp_path, capsys):
 
 
 def test_odometry_command_with_eskf_on_a_written_log(tmp_path):
-    sim = pytest.importorskip("prgflow.simulation")
+    import prgflow.simulation as sim
     from prgflow.cli.main import main
 
     sim.write_euroc(sim.simulate_flight("line", seed=0, duration=2.0), str(tmp_path / "log"))

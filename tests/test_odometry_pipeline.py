@@ -8,9 +8,8 @@ from prgflow.data.procedural import procedural_image
 from prgflow.errors import ConfigError, RegistryError
 from prgflow.odometry import PipelineConfig, build_flow_estimator, run_odometry
 from prgflow.odometry.px4flow import PX4FlowMatcher
+from prgflow.simulation import flight as simulation
 from prgflow.trajectory import ground_truth_at, trajectory_errors
-
-simulation = pytest.importorskip("prgflow.simulation.flight")
 
 
 @pytest.fixture(scope="module")

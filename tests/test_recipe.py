@@ -61,7 +61,7 @@ def test_run_recipe_stops_at_an_unfinished_stage_and_resume_skips_finished_ones(
                              "stages": [{"max_steps": 20}, {"max_steps": 30}]})
     calls, runs_of = [], {}
 
-    def fake_train(cfg, resume, progress):
+    def fake_train(cfg, resume, progress, overwrite=False):
         calls.append((cfg.out_dir, resume))
         runs_of[cfg.out_dir] = runs_of.get(cfg.out_dir, 0) + 1
         finished = cfg.max_steps != 20 or runs_of[cfg.out_dir] > 1  # stage 2's first try hits its budget

@@ -181,3 +181,106 @@ def test_estimator_api_refines_and_reports_confidence(image: np.ndarray) -> None
     h_net, conf_net = est.estimate_with_confidence(p1, p2, refine=False)
     assert conf_net[0] < conf[0]
     assert h_net[0] == pytest.approx(est.estimate(p1, p2), abs=1e-6)
+
+
+# --- certifiability: a ZNCC cannot certify what the patches cannot show -------------------------------
+
+
+def _texture(size: int = 128, sigma: float = 1.5, seed: int = 0) -> np.ndarray:
+    import cv2
+
+    noise = np.random.default_rng(seed).uniform(0, 255, (size + 64, size + 64)).astype(np.float32)
+    img = cv2.GaussianBlur(noise, (0, 0), sigma)[32:-32, 32:-32]
+    return np.round((img - img.min()) / (img.max() - img.min()) * 255).astype(np.uint8)
+
+
+def test_weakest_structure_length_matches_known_patterns() -> None:
+    from prgflow.refinement.confidence import weakest_structure_px
+
+    ramp = np.tile(np.linspace(0, 255, 128), (128, 1))
+    stripes = np.tile(127 + 100 * np.sin(np.arange(128) / 3.0), (128, 1))  # texture along x only
+    assert weakest_structure_px(ramp) == np.inf  # zoom and shift only rescale a ramp: gain/bias projected out
+    assert weakest_structure_px(np.full((128, 128), 9.0)) == np.inf
+    assert weakest_structure_px(stripes) > 1e3  # nothing constrains ty
+    fine, coarse = weakest_structure_px(_texture(sigma=1.5)), weakest_structure_px(_texture(sigma=6.0))
+    assert fine < 8 < coarse < 37  # a blur lengthens the structure; both still certifiable
+    # for Gaussian-correlated texture 1 - ZNCC(d) ~ d^2 / (2 L^2): check against a real shift of 1 px
+    import cv2
+
+    big = _texture(256, sigma=4.0)
+    p1, p2 = big[64:192, 64:192], big[64:192, 65:193]
+    z = float(np.corrcoef(cv2.GaussianBlur(p1.astype(float), (0, 0), 1).ravel(), cv2.GaussianBlur(p2.astype(float), (0, 0), 1).ravel())[0, 1])
+    length = weakest_structure_px(p1)
+    assert 1 - z > 0.5 / length**2  # the weakest direction is no stiffer than the x-shift
+
+
+def test_certifiability_is_one_at_the_optimum_of_textured_pairs(image: np.ndarray) -> None:
+    from prgflow.refinement.confidence import certifiability, optimum_distance
+
+    cal = load_calibration()
+    truth = np.array([0.1, 0.08, -0.06])
+    g1, g2 = _pair(image, truth)
+    assert optimum_distance(g1, g2, truth) < 0.2
+    assert certifiability(g1, g2, truth, cal) == 1.0
+
+
+def test_optimum_distance_measures_a_known_error_on_smooth_content() -> None:
+    """On a blurred patch a 6 % zoom error keeps ZNCC ~0.99, but the score's optimum lies ~5.4 paper px away."""
+    import cv2
+
+    from prgflow.refinement.confidence import certifiability, optimum_distance
+
+    blur = cv2.GaussianBlur(_texture(sigma=1.5), (0, 0), 8)
+    wrong = np.array([0.06, 0.0, 0.0])
+    z, _ = alignment_score(blur, blur, wrong)
+    assert z > 0.97  # what fooled the ZNCC-only confidence
+    assert optimum_distance(blur, blur, wrong) == pytest.approx(90.5 * 0.06, abs=1.0)
+    assert certifiability(blur, blur, wrong, load_calibration()) == 0.0
+    assert certifiability(blur, blur, np.zeros(3), load_calibration()) == 1.0  # the right answer stays certified
+
+
+def test_certifiability_does_not_fire_on_the_frozen_textured_pairs() -> None:
+    """The new term leaves the calibration alone where it was right: refined estimates of the frozen pairs."""
+    from prgflow.data import frozen_set
+    from prgflow.refinement.confidence import structure_term
+
+    cal = load_calibration()
+    fs = frozen_set("gamma1-clean", 60)
+    g1, g2 = fs.inputs(True)
+    terms = np.array([structure_term(a[..., 0], b[..., 0], cal) for a, b in zip(g1, g2)])
+    assert np.mean(terms == 1.0) >= 0.95
+
+
+@pytest.fixture(scope="module")
+def network():
+    from prgflow import Estimator
+
+    return Estimator.from_pretrained("resnet4-t2s2-large", device="cpu")
+
+
+def _identity_error(h: np.ndarray) -> float:
+    es, et = pair_errors(h, np.zeros((len(h), 3)))
+    return float(es[0] + et[0])
+
+
+@pytest.mark.parametrize("refine", [False, True])
+def test_identical_ramp_gets_no_confidence(network, refine: bool) -> None:
+    ramp = np.tile(np.linspace(0, 1, 128, dtype=np.float32), (128, 1))
+    h, conf = network.estimate_with_confidence(ramp, ramp, refine=refine)
+    assert _identity_error(h) > 2.0  # wrong (27 % zoom in the report) ...
+    assert conf[0] < 0.5  # ... and no longer trusted (was 1.0)
+
+
+def test_identical_blurred_patch_network_estimate_is_not_trusted(network, image: np.ndarray) -> None:
+    import cv2
+
+    from prgflow.baselines.base import as_grey_patch
+
+    rows, cols = image.shape[:2]
+    centre = image[rows // 2 - 150 : rows // 2 + 150, cols // 2 - 150 : cols // 2 + 150]
+    blur = cv2.GaussianBlur(as_grey_patch(cv2.resize(centre, (128, 128), interpolation=cv2.INTER_AREA)), (0, 0), 20)
+    h, conf = network.estimate_with_confidence(blur, blur, refine=False)
+    assert _identity_error(h) > 2.0, h
+    assert conf[0] < 0.5, (h, conf)
+    h_lk, conf_lk = network.estimate_with_confidence(blur, blur, refine=True)
+    assert conf_lk[0] < 0.5 or _identity_error(h_lk) < 0.1  # refined: right, or not trusted

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import os
 
 import cv2
@@ -11,6 +12,7 @@ import yaml
 
 from prgflow.cli.main import main
 from prgflow.errors import DataError, InputError
+from prgflow.logpolicy import LogPolicy
 from prgflow.simulation import BagTopics, FlightConfig, open_log, read_euroc, read_rosbag, simulate_flight, write_euroc
 from prgflow.simulation.texture import TextureConfig
 
@@ -104,7 +106,7 @@ def test_euroc_errors_are_clear(tmp_path, short_flight):
     with pytest.raises(InputError, match="gyro has 1 NaN"):
         read_euroc(mav)
     open(imu_csv, "w").write("\n".join(lines[:5] + [lines[4]] + lines[5:]) + "\n")
-    with pytest.raises(InputError, match="imu_t timestamps are duplicated at sample 3"):
+    with pytest.raises(InputError, match="imu0/data.csv: timestamps are duplicated at sample 3"):
         read_euroc(mav)
     os.remove(imu_csv)
     with pytest.raises(DataError, match="imu0/data.csv not found"):
@@ -210,7 +212,7 @@ def test_rosbag_errors_are_clear(tmp_path, short_flight):
     dup = short_flight.imu_t.copy()
     dup[7] = dup[6]
     write_bag(str(tmp_path / "dup"), short_flight, ros1=False, imu_t=dup)
-    with pytest.raises(InputError, match="imu_t timestamps are duplicated at sample 6"):
+    with pytest.raises(InputError, match="topic '/imu': timestamps are duplicated at sample 6"):
         read_rosbag(str(tmp_path / "dup"), "/cam", "/imu", diag_fov_deg=22.0)
     # a NaN gyro sample
     nan_log = simulate_flight("square", seed=5, duration=0.3, config=FAST)
@@ -219,6 +221,26 @@ def test_rosbag_errors_are_clear(tmp_path, short_flight):
     write_bag(str(tmp_path / "nan.bag"), nan_log, ros1=True)
     with pytest.raises(InputError, match="gyro has 1 NaN"):
         open_log(str(tmp_path / "nan.bag"), BagTopics(image="/cam", imu="/imu", diag_fov_deg=22.0))
+
+
+def test_rosbag_bad_frames_follow_the_frame_policy(tmp_path, short_flight):
+    orig = short_flight.load_frame
+    odd = dataclasses.replace(short_flight, load_frame=lambda i: orig(i)[:240, :320] if i == 3 else orig(i))
+    path = str(tmp_path / "odd")
+    write_bag(path, odd, ros1=False)
+    with pytest.raises(DataError, match=r"image 3 is 320x240 px, the first was 640x480.*--on-bad-frame skip"):
+        read_rosbag(path, "/cam", "/imu", diag_fov_deg=22.0)
+    log = read_rosbag(path, "/cam", "/imu", diag_fov_deg=22.0, policy=LogPolicy(frame="skip"))
+    assert log.issues == {"frame": {"frames_skipped": 1}} and len(log) == len(short_flight) - 1
+    np.testing.assert_array_equal(log.load_frame(3), orig(4))
+
+
+def test_not_a_bag_is_said_before_anything_else(tmp_path):
+    (tmp_path / "noise.bag").write_bytes(np.random.default_rng(0).bytes(2048))
+    (tmp_path / "notes.bag").write_text("flight notes\n")
+    for name in ("noise.bag", "notes.bag"):  # not "camera intrinsics unknown": the file is no bag at all
+        with pytest.raises(DataError, match=f"{name} is not a readable ROS 1 bag or ROS 2 bag folder"):
+            open_log(str(tmp_path / name))
 
 
 def test_open_log_rejects_unknown_paths(tmp_path):
@@ -235,12 +257,38 @@ def test_cli_simulate_writes_the_simulated_flight(tmp_path, capsys):
     assert "sim-line-seed3" in capsys.readouterr().out
     back = read_euroc(out)
     assert_same_log(simulate_flight("line", seed=3, duration=0.1), back)
-    assert main(["simulate", "--trajectory", "line", "--duration", "99", "--out", out]) == 2
+    before = open(os.path.join(out, "mav0", "imu0", "data.csv")).read()
+    assert main(["simulate", "--trajectory", "line", "--seed", "4", "--duration", "0.1", "--out", out]) == 2
+    assert "already holds a flight" in capsys.readouterr().err  # never clobbered without --overwrite
+    assert open(os.path.join(out, "mav0", "imu0", "data.csv")).read() == before
+    assert main(["simulate", "--trajectory", "line", "--seed", "4", "--duration", "0.1", "--out", out, "--overwrite"]) == 0
+    assert_same_log(simulate_flight("line", seed=4, duration=0.1), read_euroc(out))
+    assert os.listdir(out) == ["mav0"]  # no partial or old copy left beside it
+    fresh = str(tmp_path / "fresh")
+    assert main(["simulate", "--trajectory", "line", "--duration", "99", "--out", fresh]) == 2
     assert "duration must lie in" in capsys.readouterr().err
+    assert not os.path.exists(fresh)
+
+
+def test_simulate_records_the_length_flown(tmp_path, capsys):
+    from prgflow.simulation import make_trajectory
+
+    full = simulate_flight("circle", duration=None, config=FAST)
+    assert full.meta["length_m"] == pytest.approx(12.21, abs=0.01)
+    cut = simulate_flight("circle", duration=5.0, config=FAST)
+    # the first second is a hover, then the loop starts from rest: a polyline through the truth at 100 Hz
+    steps = np.linalg.norm(np.diff(cut.gt_pos, axis=0), axis=1).sum()
+    assert cut.meta["length_m"] == pytest.approx(steps, rel=1e-3) and 0.1 < cut.meta["length_m"] < 0.5
+    assert cut.meta["full_length_m"] == pytest.approx(make_trajectory("circle").length_m)
+    out = str(tmp_path / "sim")
+    short = simulate_flight("line", duration=1.6)  # 0.6 s after the hover: a few centimetres
+    assert main(["simulate", "--trajectory", "line", "--duration", "1.6", "--out", out]) == 0
+    assert f"path {short.meta['length_m']:.2f} m flown" in capsys.readouterr().out
+    recorded = yaml.safe_load(open(os.path.join(out, "mav0", "prgflow.yaml")))["length_m"]
+    assert recorded == pytest.approx(short.meta["length_m"]) and recorded < 0.2
 
 
 def test_cli_odometry_reads_the_folder_and_writes_tum(tmp_path, capsys):
-    pytest.importorskip("prgflow.odometry.pipeline")
     from prgflow.trajectory.tum import read_tum
 
     out = str(tmp_path / "sim")

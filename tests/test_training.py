@@ -161,3 +161,142 @@ def test_corrupt_checkpoint_is_a_clear_error(tmp_path):
     save_weights(create_model("resnet", "small", "PSx1"), str(other))
     with pytest.raises(CheckpointError, match="does not match"):
         load_weights(create_model("vanilla", "small", "PSx1"), str(other))
+
+
+def test_config_values_are_checked_with_the_key_and_the_value():
+    for bad, message in [
+        ({"lr": "fast"}, r"lr: 'fast' is not a number"),
+        ({"batch_size": "thirty-two"}, r"batch_size: 'thirty-two' is not a whole number"),
+        ({"lr": -1e-3}, r"lr: -0.001 is out of range"),
+        ({"checkpoint_every": 0}, r"checkpoint_every: 0 is out of range"),
+        ({"max_steps": -5}, r"max_steps: -5 is out of range"),
+        ({"max_steps": 0}, r"max_steps: 0 is out of range"),
+        ({"batch_size": 0}, r"batch_size: 0 is out of range"),
+        ({"lrr": 1e-3}, r"unknown training option 'lrr'; did you mean 'lr'"),
+        ({"grey": "no"}, r"grey: 'no' is not true or false"),
+    ]:
+        with pytest.raises(ConfigError, match=message):
+            config_from_dict(bad)
+    # PyYAML reads 1e-4 (no dot) as a string: it is the number it spells
+    cfg = config_from_dict(yaml.safe_load("lr: 1e-4\nmax_steps: 2e3\nbatch_size: 8.0"))
+    assert (cfg.lr, cfg.max_steps, cfg.batch_size) == (1e-4, 2000, 8)
+    assert TrainConfig(epochs=3, steps_per_epoch=7).total_steps == 21  # max_steps left out
+
+
+def _tiny_model_and_optimiser():
+    model = torch.nn.Linear(2, 2)
+    opt = torch.optim.Adam(model.parameters(), lr=1e-3)
+    sched = torch.optim.lr_scheduler.LambdaLR(opt, lambda s: 1.0)
+    return model, opt, sched
+
+
+def test_rotation_sorts_by_step_number_and_never_deletes_the_new_checkpoint(tmp_path):
+    from prgflow.training.checkpoint import checkpoint_steps, rotate_checkpoints, save_checkpoint
+
+    d = tmp_path / "run"
+    d.mkdir()
+    for step in (5, 99_999_999, 100_000_000):  # by name, ckpt-100000000 sorts before ckpt-99999999
+        for ext in ("safetensors", "optim.pt", "json"):
+            (d / f"ckpt-{step:08d}.{ext}").write_text("x")
+    assert checkpoint_steps(str(d)) == [5, 99_999_999, 100_000_000]
+    assert rotate_checkpoints(str(d), 100_000_000, keep=2) == [5]
+    assert checkpoint_steps(str(d)) == [99_999_999, 100_000_000]
+    # a folder holding a longer run's checkpoints (the data loss of issue 23): the checkpoint just
+    # written survives, and the stale later ones (no part of this run) go
+    model, opt, sched = _tiny_model_and_optimiser()
+    save_checkpoint(str(d), 10, model, opt, sched, {"best_val": float("inf")})
+    assert checkpoint_steps(str(d)) == [10]
+    save_checkpoint(str(d), 20, model, opt, sched, {"best_val": float("inf")})
+    save_checkpoint(str(d), 30, model, opt, sched, {"best_val": float("inf")})
+    assert checkpoint_steps(str(d)) == [20, 30]
+    last = json.loads((d / "last.json").read_text())
+    assert last["step"] == 30 and last["best_val"] is None  # strict JSON: inf is written as null
+    assert sorted(p.name for p in d.iterdir() if p.name.startswith("ckpt-00000030")) == [
+        "ckpt-00000030.json", "ckpt-00000030.optim.pt", "ckpt-00000030.safetensors"]
+
+
+def test_resume_falls_back_to_the_newest_intact_checkpoint(tmp_path, caplog):
+    from prgflow.training.checkpoint import load_checkpoint, read_last
+
+    cfg = TrainConfig(**{**TINY, "source": "procedural:4", "val_source": "procedural:4", "val_pairs": 4, "batch_size": 2,
+                         "max_steps": 6, "checkpoint_every": 2, "steps_per_epoch": 4, "out_dir": str(tmp_path / "run")})
+    train(cfg, progress=False)
+    run = tmp_path / "run"
+    assert read_last(str(run))["step"] == 6
+    intact = load_file(str(run / "ckpt-00000004.safetensors"))
+    optim = run / "ckpt-00000006.optim.pt"
+    optim.write_bytes(optim.read_bytes()[:200])  # truncated by a full disk, say
+
+    def restore():
+        model = create_model("vanilla", "small", "PSx1")
+        opt = torch.optim.Adam(model.parameters(), lr=1e-3)
+        sched = torch.optim.lr_scheduler.LambdaLR(opt, lambda s: 1.0)
+        return model, load_checkpoint(str(run), model, opt, sched)
+
+    with caplog.at_level("WARNING", logger="prgflow.training.checkpoint"):
+        model, state = restore()
+    assert state["step"] == 4
+    assert all(torch.equal(model.state_dict()[k], intact[k]) for k in intact)
+    warnings = [r.getMessage() for r in caplog.records if r.levelname == "WARNING"]
+    assert len(warnings) == 1 and "ckpt-00000006.optim.pt" in warnings[0] and "step 4" in warnings[0]
+    # same size, other bytes: only the recorded SHA-256 can tell
+    weights = run / "ckpt-00000004.safetensors"
+    data = bytearray(weights.read_bytes())
+    data[-8:] = b"\x00" * 8
+    weights.write_bytes(bytes(data))
+    with pytest.raises(CheckpointError, match=r"no intact checkpoint to resume.*ckpt-00000004.safetensors is damaged"):
+        restore()
+
+
+def test_a_used_folder_is_refused_and_overwrite_deletes_only_the_run(tmp_path):
+    from prgflow.errors import InputError
+    from prgflow.training.run_folder import check_fresh_folder, check_resumable_folder, clear_run
+
+    run = tmp_path / "run"
+    with pytest.raises(InputError, match="does not exist"):
+        check_resumable_folder(str(run))
+    assert check_fresh_folder(str(run)) == []
+    run.mkdir()
+    with pytest.raises(InputError, match="it is empty"):
+        check_resumable_folder(str(run))
+    (run / "notes.txt").write_text("mine")
+    with pytest.raises(InputError, match="holds no training run"):
+        check_fresh_folder(str(run))
+    for name in ("config.json", "last.json", "train_log.csv", "ckpt-00000010.safetensors", "stage-2/last.json"):
+        (run / name).parent.mkdir(exist_ok=True)
+        (run / name).write_text("{}")
+    with pytest.raises(InputError, match="already holds a training run"):
+        check_fresh_folder(str(run))
+    check_resumable_folder(str(run))
+    assert "stage-2" in check_fresh_folder(str(run), overwrite=True)
+    clear_run(str(run))
+    assert sorted(p.name for p in run.iterdir()) == ["notes.txt"]
+
+
+def test_the_log_is_appended_and_only_replaced_whole(tmp_path):
+    from prgflow.training.loop import CSV_FIELDS, prepare_log
+
+    path = tmp_path / "train_log.csv"
+    rows = [",".join(CSV_FIELDS)] + [f"{s},0,0.5,0.001,1,1,," for s in (2, 4, 6)]
+    path.write_text("\r\n".join(rows) + "\r\n")
+    inode, before = path.stat().st_ino, path.read_bytes()
+    assert prepare_log(str(path), 6) == 0
+    assert path.read_bytes() == before and path.stat().st_ino == inode  # nothing to drop: appended to as it is
+    assert prepare_log(str(path), 4) == 1  # the row of step 6 is dropped: a new file renamed over the old
+    assert path.stat().st_ino != inode
+    assert [ln.split(",")[0] for ln in path.read_text().splitlines()] == ["step", "2", "4"]
+    with open(path, "a") as f:
+        f.write("6,0,0.5")  # a row cut short by a crash
+    assert prepare_log(str(path), 6) == 1
+    assert path.read_text().endswith("\n")
+
+
+def test_the_run_lock_is_reentrant_in_one_process(tmp_path):
+    from prgflow.training.run_lock import LOCK_NAME, run_lock
+
+    lock = tmp_path / LOCK_NAME
+    with run_lock(str(tmp_path)):
+        with run_lock(str(tmp_path)):  # the experiments runner holds it around train(), which takes it again
+            assert lock.read_text() == str(os.getpid())
+        assert lock.exists()  # still held by the outer caller
+    assert not lock.exists()

@@ -108,4 +108,4 @@ def test_cli_prints_and_writes_the_split(tmp_path, capsys):
 @pytest.mark.parametrize("bad", [["--batches", "0"], ["--batch-size", "0"]])
 def test_cli_rejects_empty_batches(bad, capsys):
     assert main(["warp-gradient", "resnet4-t2s2-small", "--init", *bad]) == 2
-    assert "must be positive" in capsys.readouterr().err
+    assert "must be an integer >= 1" in capsys.readouterr().err

@@ -28,6 +28,7 @@ import numpy as np
 
 from prgflow.autopilot.optical_flow_rad import DistanceSensor, OpticalFlowRad
 from prgflow.errors import ConfigError
+from prgflow.optional import require
 
 # MAVLink enum values (minimal.xml / common.xml)
 MAV_TYPE_ONBOARD_CONTROLLER = 18
@@ -96,7 +97,7 @@ def open_link(address: str | Address, source_system: int = 1, source_component: 
             raise ConfigError(f"MAVLink {name} id must be 1-255, got {v}")
     # pymavlink picks the wire protocol from this variable when it loads the dialect (its documented switch)
     os.environ.setdefault("MAVLINK20", "1")
-    from pymavlink import mavutil
+    mavutil = require("pymavlink.mavutil", "the MAVLink link")
 
     try:
         return mavutil.mavlink_connection(

@@ -60,6 +60,9 @@ def as_grey_patch(patch: np.ndarray, which: str = "patch") -> np.ndarray:
     elif p.dtype in (np.float32, np.float64):
         if not np.isfinite(p).all():
             raise InputError(f"{which} contains NaN or inf")
+        if p.min() < 0.0 or p.max() > 255.0:  # e.g. zero-centred data: clipping would silently misread it
+            raise InputError(f"{which} holds float values in [{p.min():.4g}, {p.max():.4g}]; give float patches in [0, 1] "
+                             "(or uint8 0..255)")
         p = np.clip(np.round(p * 255.0 if p.max() <= 1.0 else p), 0, 255).astype(np.uint8)
     else:
         raise InputError(f"{which} has dtype {p.dtype}; give uint8 (0..255) or float (0..1) patches")

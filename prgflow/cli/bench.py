@@ -1,9 +1,12 @@
 """``prgflow bench``: benchmarks, one sub-subcommand each.
 
 ``SUB_BENCHMARKS`` maps a name to ``"module:function"``; the function takes the
-sub-subparsers object and registers one parser with ``func=``.  A module that
-is not in this build is skipped, so another benchmark (e.g. ``speed``) is one
-line here plus its own module.
+sub-subparsers object and registers one parser with ``func=``.  Another
+benchmark is one line here plus its own module; a registered module that cannot
+be imported is an error, never silently skipped.
+
+Every sub-benchmark checks its options and output paths before it measures
+anything (:mod:`prgflow.cli.options`).
 """
 
 from __future__ import annotations
@@ -12,6 +15,9 @@ import argparse
 import importlib
 import platform
 
+from prgflow.cli.options import check_names, check_outputs, name_list, positive_float, positive_int
+from prgflow.errors import InputError
+
 SUB_BENCHMARKS: dict[str, str] = {
     "classical": "prgflow.cli.bench:add_classical",
     "pairs": "prgflow.cli.bench:add_pairs",
@@ -19,6 +25,7 @@ SUB_BENCHMARKS: dict[str, str] = {
     "confidence": "prgflow.cli.bench:add_confidence",
     "profile": "prgflow.cli.bench_profile:add_parser",
     "accuracy": "prgflow.cli.bench_accuracy:add_parser",
+    "robustness": "prgflow.cli.bench_robustness:add_parser",
 }
 
 
@@ -35,8 +42,11 @@ def _classical(args: argparse.Namespace) -> int:
     from prgflow.evaluation.classical import ClassicalBenchConfig, run_classical
     from prgflow.evaluation.tables import trad_methods_markdown, write_markdown, write_rows_json
 
-    methods = tuple(args.methods.split(",")) if args.methods else tuple(list_baselines())
-    cfg = ClassicalBenchConfig(methods=methods, gammas=tuple(args.gammas.split(",")), n=args.n, source=args.source, seed=args.seed)
+    check_outputs(args, files=("json", "markdown"))
+    methods = name_list(args.methods) if args.methods.strip() else tuple(list_baselines())
+    check_estimators("--methods", methods)
+    check_names("--gammas", name_list(args.gammas), ("gamma1", "gamma2"))
+    cfg = ClassicalBenchConfig(methods=methods, gammas=name_list(args.gammas), n=args.n, source=args.source, seed=args.seed)
     rows = run_classical(cfg)
     header = [
         "## Classical baselines (paper Table TradMethods)",
@@ -55,7 +65,7 @@ def _classical(args: argparse.Namespace) -> int:
 
 def add_classical(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("classical", help="classical baselines on the frozen gamma1/gamma2 clean and DA sets")
-    p.add_argument("--n", type=int, default=1000, help="pairs per frozen set (default 1000)")
+    p.add_argument("--n", type=positive_int, default=1000, help="pairs per frozen set (default 1000)")
     p.add_argument("--methods", default="", help="comma-separated baselines (default: all; see prgflow.baselines)")
     p.add_argument("--gammas", default="gamma1,gamma2", help="comma-separated: gamma1,gamma2")
     p.add_argument("--source", default="embedded:test", help="image source of the frozen sets")
@@ -70,6 +80,7 @@ def _pairs(args: argparse.Namespace) -> int:
     from prgflow.evaluation.pair_throughput import ThroughputConfig, measure_all
     from prgflow.io_utils import write_json_atomic
 
+    check_outputs(args, files=("json",))
     cfg = ThroughputConfig(source=args.source, seconds=args.seconds, batch_size=args.batch_size, refresh_every=args.refresh_every)
     rows = measure_all(cfg)
     print(f"pair stream throughput, one core, source {cfg.source}, refresh every {cfg.refresh_every} pairs")
@@ -86,9 +97,9 @@ def add_pairs(sub: argparse._SubParsersAction) -> None:
 
     p = sub.add_parser("pairs", help="pairs/s of the training pair stream on one core")
     p.add_argument("--source", default=StreamConfig.source, help=f"image source (default {StreamConfig.source})")
-    p.add_argument("--seconds", type=float, default=2.0, help="timed seconds per variant")
-    p.add_argument("--batch-size", type=int, default=64)
-    p.add_argument("--refresh-every", type=int, default=StreamConfig.refresh_every, help="pairs between image-bank refreshes")
+    p.add_argument("--seconds", type=positive_float, default=2.0, help="timed seconds per variant")
+    p.add_argument("--batch-size", type=positive_int, default=64)
+    p.add_argument("--refresh-every", type=positive_int, default=StreamConfig.refresh_every, help="pairs between image-bank refreshes")
     p.add_argument("--json", metavar="PATH", help="write the rows as JSON")
     p.set_defaults(func=_pairs)
 
@@ -99,7 +110,10 @@ def _confidence(args: argparse.Namespace) -> int:
     from prgflow.evaluation.confidence_bench import ConfidenceBenchConfig, plot_reliability, run_confidence_bench
     from prgflow.io_utils import write_json_atomic
 
-    cfg = ConfidenceBenchConfig(estimators=tuple(args.estimators.split(",")), n=args.n, good_px=args.good_px)
+    check_outputs(args, files=("write_calibration", "png", "json"))
+    estimators = name_list(args.estimators)
+    check_estimators("--estimators", estimators)
+    cfg = ConfidenceBenchConfig(estimators=estimators, n=args.n, good_px=args.good_px)
     doc = run_confidence_bench(cfg, progress=lambda it, **kw: tqdm(it, **kw))
     doc["machine"] = args.machine or machine_line()
     cal = doc["calibration"]
@@ -125,8 +139,8 @@ def add_confidence(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("confidence", help="calibrate the per-pair confidence (ZNCC) and its reliability on the test sets")
     p.add_argument("--estimators", default="resnet4-t2s2-large,resnet4-t2s2-large+lk,fft",
                    help="comma-separated estimators (baselines, networks, NAME+lk)")
-    p.add_argument("--n", type=int, default=500, help="pairs per set")
-    p.add_argument("--good-px", type=float, default=2.0, help="a pair is good when E_scale + E_trans <= this (paper px)")
+    p.add_argument("--n", type=positive_int, default=500, help="pairs per set")
+    p.add_argument("--good-px", type=positive_float, default=2.0, help="a pair is good when E_scale + E_trans <= this (paper px)")
     p.add_argument("--write-calibration", metavar="PATH", help="save the fitted coefficients (the shipped file: prgflow/refinement/confidence.json)")
     p.add_argument("--png", metavar="PATH", help="reliability plot")
     p.add_argument("--json", metavar="PATH", help="everything, incl. per-pair scores")
@@ -134,22 +148,33 @@ def add_confidence(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=_confidence)
 
 
+def check_estimators(option: str, names: tuple[str, ...]) -> None:
+    """Every name a classical baseline, a shipped network or ``NAME+lk``; else :class:`InputError` naming ``option``."""
+    from prgflow.baselines import get_baseline
+    from prgflow.errors import PRGFlowError
+
+    if not names:
+        raise InputError(f"{option}: no name given; e.g. {option} fft,orb (classical baselines, networks, NAME+lk)")
+    for name in names:  # unknown names fail now, before any pair is scored
+        try:
+            get_baseline(name)
+        except PRGFlowError as err:
+            raise InputError(f"{option}: {err}") from None
+
+
 def _load(entry: str):
+    """``"module:function"`` -> the function (an import error of our own module propagates: it is a bug)."""
     module, _, func = entry.partition(":")
-    try:
-        mod = importlib.import_module(module)
-    except ModuleNotFoundError as err:
-        if err.name == module:
-            return None
-        raise
-    return getattr(mod, func)
+    return getattr(importlib.import_module(module), func)
+
+
+def _no_benchmark(_args: argparse.Namespace) -> int:
+    raise InputError(f"give a BENCHMARK, one of: {', '.join(SUB_BENCHMARKS)} (prgflow bench --help says what each does)")
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
-    p = subparsers.add_parser("bench", help="benchmarks: classical baselines, pair stream, ...")
+    p = subparsers.add_parser("bench", help="benchmarks: classical baselines, pair stream, speed, confidence, profile, accuracy, ...")
     sub = p.add_subparsers(dest="benchmark", metavar="BENCHMARK")
     for entry in SUB_BENCHMARKS.values():
-        add = _load(entry)
-        if add is not None:
-            add(sub)
-    p.set_defaults(func=lambda _args: (p.print_help(), 2)[1])
+        _load(entry)(sub)
+    p.set_defaults(func=_no_benchmark)

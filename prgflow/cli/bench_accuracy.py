@@ -6,15 +6,17 @@ import argparse
 import shlex
 import sys
 
+from prgflow.cli.options import check_names, check_outputs, name_list, nonneg_int, positive_int
+
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("accuracy", help="median error of one model under several runtimes (fp32, bf16, int8) on the frozen sets")
     p.add_argument("model", help="pretrained name or checkpoint (random weights give meaningless errors)")
     p.add_argument("--runtimes", default="ort-fp32,ort-int8",
                    help="comma-separated runtimes (see prgflow bench speed); the first is the reference")
-    p.add_argument("--pairs", type=int, default=1000, help="pairs per frozen set")
+    p.add_argument("--pairs", type=positive_int, default=1000, help="pairs per frozen set")
     p.add_argument("--sets", default="", help="comma-separated frozen sets (default: all four)")
-    p.add_argument("--threads", type=int, default=0, help="runtime threads (0: all cores)")
+    p.add_argument("--threads", type=nonneg_int, default=0, help="runtime threads (0: all cores)")
     p.add_argument("--workdir", default="", help="folder for the exported graphs (default: a fresh temporary one)")
     p.add_argument("--markdown", metavar="PATH", default="")
     p.add_argument("--json", metavar="PATH", default="")
@@ -29,19 +31,13 @@ def run(args: argparse.Namespace) -> int:
     from prgflow.deploy.runtime_accuracy import runtime_accuracy, runtime_accuracy_markdown
     from prgflow.deploy.runtimes import RUNTIMES, RuntimeConfig
     from prgflow.deploy.speed import machine_name
-    from prgflow.errors import InputError
     from prgflow.io_utils import write_json_atomic, write_text_atomic
 
-    names = [r.strip() for r in args.runtimes.split(",") if r.strip()]
-    unknown = [r for r in names if r not in RUNTIMES]
-    if unknown or not names:
-        raise InputError(f"unknown runtime(s) {unknown or names}; choose from {', '.join(RUNTIMES)}")
-    sets = tuple(s.strip() for s in args.sets.split(",") if s.strip()) or SET_NAMES
-    bad = [s for s in sets if s not in ALL_SET_NAMES]
-    if bad:
-        raise InputError(f"unknown frozen set(s) {bad}; choose from {', '.join(ALL_SET_NAMES)}")
-    if args.pairs < 1 or args.threads < 0:
-        raise InputError("--pairs must be >= 1 and --threads >= 0")
+    check_outputs(args, files=("markdown", "json"), dirs=("workdir",))
+    names = name_list(args.runtimes)
+    check_names("--runtimes", names, RUNTIMES.names())
+    sets = name_list(args.sets) or SET_NAMES
+    check_names("--sets", sets, ALL_SET_NAMES, kind="frozen set")
     model = load_model(args.model)
     if not model.pretrained:
         print(f"note: {model.name} has random weights; its errors are meaningless (use a trained model)")

@@ -4,15 +4,17 @@ from __future__ import annotations
 
 import argparse
 
+from prgflow.cli.options import check_names, check_outputs, name_list, positive_int
+
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("profile", help="where the time goes: per-operator kernel time of a model's ONNX graph")
     p.add_argument("model", help="pretrained name, checkpoint, registered architecture or ARCH:SIZE:WARPS (speed only)")
     p.add_argument("--runtimes", default="onnxruntime", help="comma-separated: onnxruntime, openvino")
     p.add_argument("--int8", action="store_true", help="profile the QDQ int8 graph instead of the fp32 one")
-    p.add_argument("--threads", type=int, default=1)
-    p.add_argument("--batch", type=int, default=1)
-    p.add_argument("--runs", type=int, default=300)
+    p.add_argument("--threads", type=positive_int, default=1, help="runtime threads (default 1)")
+    p.add_argument("--batch", type=positive_int, default=1, help="pairs per call (default 1)")
+    p.add_argument("--runs", type=positive_int, default=300, help="profiled calls (default 300)")
     p.add_argument("--workdir", default="", help="folder for the exported graphs (default: a fresh temporary one)")
     p.add_argument("--markdown", metavar="PATH", default="", help="also write the tables here")
     p.add_argument("--json", metavar="PATH", default="")
@@ -24,15 +26,11 @@ def run(args: argparse.Namespace) -> int:
     from prgflow.deploy.profile import PROFILERS, profile_markdown
     from prgflow.deploy.runtimes import RuntimeConfig, fp32_onnx, int8_onnx
     from prgflow.deploy.speed import machine_name
-    from prgflow.errors import InputError
     from prgflow.io_utils import write_json_atomic, write_text_atomic
 
-    names = [r.strip() for r in args.runtimes.split(",") if r.strip()]
-    unknown = [r for r in names if r not in PROFILERS]
-    if unknown or not names:
-        raise InputError(f"unknown runtime(s) {unknown or names}; choose from {', '.join(PROFILERS)}")
-    if args.threads < 1 or args.batch < 1 or args.runs < 1:
-        raise InputError("--threads, --batch and --runs must be >= 1")
+    check_outputs(args, files=("markdown", "json"), dirs=("workdir",))
+    names = name_list(args.runtimes)
+    check_names("--runtimes", names, tuple(PROFILERS))
     model = load_model(args.model)
     cfg = RuntimeConfig(threads=args.threads, workdir=args.workdir)
     path = int8_onnx(model, cfg)[0] if args.int8 else fp32_onnx(model, cfg)

@@ -4,7 +4,23 @@ from __future__ import annotations
 
 import argparse
 
+from prgflow.cli.options import (
+    check_input_file,
+    check_names,
+    check_outputs,
+    check_plot_path,
+    int_list,
+    name_list,
+    positive_float,
+    positive_int,
+)
+from prgflow.errors import DataError, InputError
+
 DEFAULT_ARCHS = "vanilla,resnet,squeezenet,mobilenet,shufflenet"
+SIZES = ("small", "large")
+# what a row of an earlier --json run must hold to be re-rendered (prgflow.deploy.speed.rows_to_markdown)
+ROW_TEXT_KEYS = ("model", "runtime", "isa")
+ROW_NUMBER_KEYS = ("threads", "batch", "pairs_per_s", "latency_ms", "latency_p10_ms", "latency_p90_ms")
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -18,8 +34,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--batches", default="1,32")
     p.add_argument("--baselines", default="orb,fft", help="classical methods timed in the same run ('' for none)")
     p.add_argument("--isa", default="", help="e.g. native,avx2,sse4: PyTorch fp32 under restricted instruction sets")
-    p.add_argument("--repeats", type=int, default=7)
-    p.add_argument("--round-s", type=float, default=0.15)
+    p.add_argument("--repeats", type=positive_int, default=7, help="timed rounds per row (default 7)")
+    p.add_argument("--round-s", type=positive_float, default=0.15, help="seconds per timed round (default 0.15)")
     p.add_argument("--sweeps", metavar="PNG", default="", help="also run the VanillaNet1 PSx1 width/depth sweeps, plot here")
     p.add_argument("--json", metavar="PATH", default="")
     p.add_argument("--csv", metavar="PATH", default="")
@@ -30,49 +46,31 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
-def _ints(text: str) -> tuple[int, ...]:
-    return tuple(int(t) for t in text.split(",") if t.strip())
-
-
-def _names(text: str) -> tuple[str, ...]:
-    return tuple(t.strip() for t in text.split(",") if t.strip())
-
-
 def run(args: argparse.Namespace) -> int:
     from prgflow.deploy.speed import SpeedConfig, machine_name, rows_to_csv, rows_to_markdown, run_speed
     from prgflow.io_utils import write_json_atomic, write_text_atomic
 
+    check_outputs(args, files=("json", "csv", "markdown", "sweeps"), dirs=("workdir",))
+    if args.sweeps:
+        check_plot_path(args.sweeps, "--sweeps")
     if args.from_json:
-        import json
-
-        with open(args.from_json, encoding="utf-8") as f:
-            doc = json.load(f)
+        doc = _read_speed_json(args.from_json)
         text = rows_to_markdown(doc["rows"], doc["machine"])
         print(text)
         if args.markdown:
             write_text_atomic(args.markdown, text)
         return 0
 
-    if args.models:  # warp configurations contain commas, so MODEL specs are separated by ';'
-        models = tuple(m.strip() for m in args.models.split(";") if m.strip())
-    else:
-        from prgflow.models.zoo import PATCH_PX, check_resolution
-
-        res = [check_resolution(r) for r in _ints(args.resolutions)] or [PATCH_PX]
-        suffix = {r: "" if r == PATCH_PX else ":half" for r in res}  # ARCH:SIZE:WARPS[:half] (prgflow.deploy.loading)
-        models = tuple(f"{a}:{s}:Tx2,Sx2{suffix[r]}" for r in res for s in _names(args.sizes) for a in _names(args.archs))
-    machine = args.machine or machine_name()
-    cfg = SpeedConfig(models=models, runtimes=_names(args.runtimes), threads=_ints(args.threads), batches=_ints(args.batches),
-                      repeats=args.repeats, round_s=args.round_s, baselines=_names(args.baselines), isa_settings=_names(args.isa),
-                      machine=machine, workdir=args.workdir)
+    cfg = _speed_config(args)
+    cfg.machine = args.machine or machine_name()
     rows = run_speed(cfg)
-    print(f"machine: {machine}")
+    print(f"machine: {cfg.machine}")
     print(f"{'model':28} {'runtime':14} {'isa':6} {'thr':>3} {'batch':>5} {'pairs/s':>9} {'lat ms':>8} {'p10-p90 ms':>15} {'GFLOP/s':>8}")
     for r in rows:
         gf = f"{r['achieved_gflops']:8.1f}" if "achieved_gflops" in r else f"{'-':>8}"
         print(f"{r['model']:28} {r['runtime'][:14]:14} {r['isa']:6} {r['threads']:3d} {r['batch']:5d} {r['pairs_per_s']:9.0f} "
               f"{r['latency_ms']:8.3f} {r['latency_p10_ms']:7.3f}-{r['latency_p90_ms']:7.3f} {gf}")
-    doc = {"machine": machine, "command": "prgflow bench speed", "rows": rows}
+    doc = {"machine": cfg.machine, "command": "prgflow bench speed", "rows": rows}
     if args.sweeps:
         from prgflow.deploy.sweeps import plot_sweeps, run_sweeps
 
@@ -83,7 +81,64 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         write_json_atomic(args.json, doc)
     if args.markdown:
-        write_text_atomic(args.markdown, rows_to_markdown(rows, machine))
+        write_text_atomic(args.markdown, rows_to_markdown(rows, cfg.machine))
     if args.csv:
         write_text_atomic(args.csv, rows_to_csv(rows))
     return 0
+
+
+def _speed_config(args: argparse.Namespace):
+    """The options as a :class:`SpeedConfig`, every name and number checked (nothing is measured yet)."""
+    from prgflow.cli.bench import check_estimators
+    from prgflow.deploy.loading import load_model
+    from prgflow.deploy.runtimes import RUNTIMES
+    from prgflow.deploy.speed import ISA_SETTINGS, SpeedConfig
+    from prgflow.models import ARCHS
+    from prgflow.models.zoo import PATCH_PX, check_resolution
+
+    if args.models:  # warp configurations contain commas, so MODEL specs are separated by ';'
+        models = tuple(m.strip() for m in args.models.split(";") if m.strip())
+        if not models:
+            raise InputError("--models: no MODEL spec given; e.g. --models 'resnet:small:Tx2,Sx2;vanilla4-t2s2-small'")
+        for spec in models:  # an unknown model fails now, not after the others were timed
+            load_model(spec)
+    else:
+        archs, sizes = name_list(args.archs), name_list(args.sizes)
+        check_names("--archs", archs, ARCHS)
+        check_names("--sizes", sizes, SIZES)
+        res = [check_resolution(r) for r in int_list("--resolutions", args.resolutions, 1)]
+        suffix = {r: "" if r == PATCH_PX else ":half" for r in res}  # ARCH:SIZE:WARPS[:half] (prgflow.deploy.loading)
+        models = tuple(f"{a}:{s}:Tx2,Sx2{suffix[r]}" for r in res for s in sizes for a in archs)
+    runtimes = name_list(args.runtimes)
+    check_names("--runtimes", runtimes, RUNTIMES.names(), allow_empty=bool(name_list(args.baselines)))
+    baselines = name_list(args.baselines)
+    if baselines:
+        check_estimators("--baselines", baselines)
+    isa = name_list(args.isa)
+    check_names("--isa", isa, tuple(ISA_SETTINGS), allow_empty=True, kind="instruction-set setting")
+    return SpeedConfig(models=models, runtimes=runtimes, threads=int_list("--threads", args.threads, 0),
+                       batches=int_list("--batches", args.batches, 1), repeats=args.repeats, round_s=args.round_s,
+                       baselines=baselines, isa_settings=isa, workdir=args.workdir)
+
+
+def _read_speed_json(path: str) -> dict:
+    """An earlier ``--json`` run: ``{"machine": str, "rows": [dict, ...]}``, else :class:`DataError`."""
+    import json
+
+    check_input_file(path, "--from-json")
+    try:
+        with open(path, encoding="utf-8") as f:
+            doc = json.load(f)
+    except (UnicodeDecodeError, json.JSONDecodeError) as err:
+        raise DataError(f"--from-json {path}: not a JSON file ({err}); give the --json file of an earlier run") from None
+    rows = doc.get("rows") if isinstance(doc, dict) else None
+    if not isinstance(rows, list) or not all(isinstance(r, dict) for r in rows) or not isinstance(doc.get("machine"), str):
+        raise DataError(f"--from-json {path}: not a 'prgflow bench speed --json' file (needs 'machine' and a list of 'rows')")
+    for i, r in enumerate(rows):
+        missing = [k for k in ROW_TEXT_KEYS + ROW_NUMBER_KEYS if k not in r]
+        not_numbers = [k for k in ROW_NUMBER_KEYS + ("achieved_gflops", "sgemm_peak_gflops")
+                       if k in r and (isinstance(r[k], bool) or not isinstance(r[k], (int, float)))]
+        if missing or not_numbers:
+            what = f"lacks {', '.join(missing)}" if missing else f"has no number in {', '.join(not_numbers)}"
+            raise DataError(f"--from-json {path}: row {i} {what}; give the --json file of an earlier run")
+    return doc

@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 import argparse
-import json
 
 from prgflow.estimation_images import FIT_MODES, estimate_images
+from prgflow.io_utils import dumps_strict
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -14,13 +14,15 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         help="estimate s, tx, ty between two images",
         description="Estimate the pseudo-similarity (zoom s, shift tx, ty) that maps IMG1 onto IMG2. "
         "Images larger than 128 x 128 are reduced to the network's patch: --fit crop takes the centre "
-        "128 x 128 (default), --fit resize shrinks the centre square to 128 x 128.",
+        "128 x 128 (default), --fit resize shrinks the centre square to 128 x 128. Accepted: grey, RGB or RGBA "
+        "files of 8 or 16 bits, or float in [0, 1] (NaN, inf or values outside [0, 1] are refused); "
+        "both images the same size.",
     )
     p.add_argument("image1")
     p.add_argument("image2")
     p.add_argument("--model", default="resnet4-t2s2-large", help="shipped model name, run folder or .safetensors")
     p.add_argument("--fit", choices=FIT_MODES, default="crop")
-    p.add_argument("--device", default=None)
+    p.add_argument("--device", default=None, help="cpu, cuda, cuda:N or mps (default: cuda when available, else cpu)")
     p.add_argument("--refine", action="store_true", help="polish the network's estimate with Lucas-Kanade (sub-pixel on textured images)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=run)
@@ -29,11 +31,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     res = estimate_images(args.image1, args.image2, model=args.model, fit=args.fit, device=args.device, refine=args.refine)
     if args.json:
-        print(json.dumps(res))
+        print(dumps_strict(res))
     else:
         print(f"model {res['model']}  (fit: {res['fit']}, patch from {res['patch_source_px']} px)")
         print(f"  s  = {res['s']:+.5f}   zoom x{1 + res['s']:.4f}")
         print(f"  tx = {res['tx']:+.5f}   {res['tx_px']:+.2f} px (image 1 content moved right)")
         print(f"  ty = {res['ty']:+.5f}   {res['ty_px']:+.2f} px (moved down)")
-        print(f"  confidence {res['confidence']:.2f}  (calibrated P(error <= 2 paper px); low = do not trust)")
+        print(f"  confidence {res['confidence']:.2f}  (calibrated P(error <= 2 paper px), lowered when the patches "
+              "lack the texture to confirm it; below 0.5 = do not trust)")
     return 0

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 
+from prgflow.cli.options import check_outputs, positive_int
 from prgflow.data.frozen import ALL_SET_NAMES, DEFAULT_N, SET_NAMES
 
 
@@ -11,7 +12,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("eval", help="evaluate a network (or a classical baseline) on the frozen test sets")
     p.add_argument("model", help="shipped model name, run folder or .safetensors; NAME+lk refined; or a classical "
                                  "baseline (fft, surf, orb, fast, brisk, harris, ecc)")
-    p.add_argument("--n", type=int, default=DEFAULT_N, help="pairs per set")
+    p.add_argument("--n", type=positive_int, default=DEFAULT_N, help=f"pairs per set (default {DEFAULT_N})")
     p.add_argument("--source", default="embedded:test", help="image source of the test pairs")
     p.add_argument("--sets", nargs="+", default=list(SET_NAMES), choices=ALL_SET_NAMES,
                    help="frozen sets (default: the paper's four; flight-clean/flight-da: flight-like motion, almost no zoom)")
@@ -25,6 +26,7 @@ def run(args: argparse.Namespace) -> int:
     from prgflow.evaluation.report import evaluate_named_model, format_eval_table
     from prgflow.io_utils import write_json_atomic
 
+    check_outputs(args, files=("json",))
     rows = evaluate_named_model(args.model, sets=args.sets, n=args.n, source=args.source, per_image=args.per_image)
     print(format_eval_table(rows))
     if args.json:

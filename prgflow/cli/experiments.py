@@ -6,6 +6,7 @@ import argparse
 import platform
 import shlex
 
+from prgflow.cli.options import check_outputs, positive_float, positive_int
 from prgflow.errors import ConfigError
 
 
@@ -25,6 +26,9 @@ def _run(args: argparse.Namespace) -> int:
     if args.table == "list":
         print("\n".join(known_names()))
         return 0
+    if args.table != "all" and args.table not in known_names():
+        raise ConfigError(f"unknown table {args.table!r}; choose one of {', '.join(known_names())}, 'all' or 'list'")
+    check_outputs(args, dirs=("runs_dir", "out"))
     budget = Budget(steps=args.budget_steps, batch_size=args.batch_size, lr=args.lr, source=args.source,
                     eval_pairs=args.eval_pairs, threads=args.threads, schedule=args.schedule,
                     detach_warps=args.detach_warps)
@@ -33,8 +37,6 @@ def _run(args: argparse.Namespace) -> int:
                f"--threads {args.threads} --runs-dir {shlex.quote(args.runs_dir)} --out {shlex.quote(args.out)}"
                + (" --detach-warps" if args.detach_warps else "") + (" --no-train" if args.no_train else ""))
     names = known_names() if args.table == "all" else [args.table]
-    if args.jobs < 1:
-        raise ConfigError(f"--jobs must be >= 1, got {args.jobs}")
     train = not args.no_train
     if train and args.jobs > 1:
         from prgflow.experiments.parallel import runs_of, train_parallel
@@ -59,16 +61,16 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     d = Budget()
     p = subparsers.add_parser("experiments", help="reproduce a paper table (DiffWarping, DiffArchLarge, ..., AccCombined)")
     p.add_argument("table", help="table name, 'all', or 'list' to print the names")
-    p.add_argument("--budget-steps", type=int, default=d.steps, help=f"training steps per run (default {d.steps})")
-    p.add_argument("--batch-size", type=int, default=d.batch_size, help=f"pairs per step (default {d.batch_size}; the paper: 32)")
-    p.add_argument("--lr", type=float, default=d.lr, help=f"Adam learning rate (default {d.lr:g}, the paper's)")
+    p.add_argument("--budget-steps", type=positive_int, default=d.steps, help=f"training steps per run (default {d.steps})")
+    p.add_argument("--batch-size", type=positive_int, default=d.batch_size, help=f"pairs per step (default {d.batch_size}; the paper: 32)")
+    p.add_argument("--lr", type=positive_float, default=d.lr, help=f"Adam learning rate (default {d.lr:g}, the paper's)")
     p.add_argument("--schedule", default=d.schedule, choices=SCHEDULES.names(),
                    help=f"learning-rate schedule (default {d.schedule}; warm-up: a tenth of the steps, at most 300)")
-    p.add_argument("--jobs", type=int, default=1,
+    p.add_argument("--jobs", type=positive_int, default=1,
                    help="train this many runs at once, one process each (default 1; each uses --threads threads)")
-    p.add_argument("--eval-pairs", type=int, default=d.eval_pairs, help=f"pairs per frozen set (default {d.eval_pairs}; full: 1000)")
+    p.add_argument("--eval-pairs", type=positive_int, default=d.eval_pairs, help=f"pairs per frozen set (default {d.eval_pairs}; full: 1000)")
     p.add_argument("--source", default=d.source, help=f"training images (default {d.source})")
-    p.add_argument("--threads", type=int, default=d.threads, help="torch threads (default 1)")
+    p.add_argument("--threads", type=positive_int, default=d.threads, help="torch threads (default 1)")
     p.add_argument("--runs-dir", default="runs/experiments", help="where runs are cached (default runs/experiments)")
     p.add_argument("--out", default="docs/results", help="where tables and plots go (default docs/results)")
     p.add_argument("--detach-warps", action="store_true",

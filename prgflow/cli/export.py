@@ -1,31 +1,44 @@
-"""``prgflow export MODEL --format onnx|onnx-int8|tflite|tflite-int8``."""
+"""``prgflow export MODEL --format onnx|onnx-int8|tflite|tflite-int8``.
+
+Output files: ``--out`` (default ``MODEL.<format suffix>`` here) and, for the int8
+formats, the float32 graph they are quantised from beside it (``NAME.fp32.onnx``
+/ ``NAME.fp32.tflite``).  An existing file of that name is replaced, atomically:
+the new graph is written beside it and renamed over it only once it passed its
+parity check, so a failed export leaves the old file as it was.  Every option
+and output path is checked before the model is loaded.
+"""
 
 from __future__ import annotations
 
 import argparse
 import os
 
+from prgflow.cli.options import check_outputs, nonneg_int, positive_int
+from prgflow.errors import InputError
+
 FORMATS = ("onnx", "onnx-int8", "tflite", "tflite-int8")
+SUFFIXES = {"onnx": ".onnx", "onnx-int8": ".int8.onnx", "tflite": ".tflite", "tflite-int8": ".int8.tflite"}
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("export", help="export a network to ONNX / int8 ONNX / TFLite, with parity and accuracy checks")
     p.add_argument("model", help="pretrained name, checkpoint path, registered architecture, or ARCH:SIZE:WARPS (random weights)")
     p.add_argument("--format", choices=FORMATS, default="onnx")
-    p.add_argument("--out", default="", help="output file (default: MODEL.<format> in the current folder)")
-    p.add_argument("--static-batch", type=int, default=0, help="fixed batch size (default: dynamic for ONNX, 1 for TFLite)")
-    p.add_argument("--opset", type=int, default=17)
+    p.add_argument("--out", default="", help="output file (default: MODEL.<format> in the current folder); "
+                                             "an existing file is replaced atomically once the new one passed its checks")
+    p.add_argument("--static-batch", type=nonneg_int, default=0, help="fixed batch size (default: dynamic for ONNX, 1 for TFLite)")
+    p.add_argument("--opset", type=positive_int, default=17, help="ONNX opset (>= 16: GridSample; default 17)")
     p.add_argument("--warp", choices=("separable", "gridsample"), default="separable", help="how the warp between blocks is written")
     p.add_argument("--quant-format", choices=("qdq", "qoperator"), default="qdq")
     p.add_argument("--calibration", default="embedded:train+procedural", help="image source of the calibration pairs")
-    p.add_argument("--calibration-pairs", type=int, default=256)
+    p.add_argument("--calibration-pairs", type=positive_int, default=256, help="int8 calibration pairs (default 256)")
     p.add_argument("--calibration-gamma", choices=("gamma1", "gamma2"), default="",
                    help="warp range of the calibration pairs (default: the one the model was trained on)")
     p.add_argument("--float-head", action="store_true",
                    help="onnx-int8: keep each block's regression output layer (fc2) in float32")
     p.add_argument("--calibration-method", choices=("minmax", "entropy", "percentile"), default="minmax",
                    help="how ONNX Runtime sets each activation's int8 range")
-    p.add_argument("--accuracy-pairs", type=int, default=1000, help="pairs per frozen set for the int8 accuracy change (0: skip)")
+    p.add_argument("--accuracy-pairs", type=nonneg_int, default=1000, help="pairs per frozen set for the int8 accuracy change (0: skip)")
     p.add_argument("--accuracy-runtime", choices=("onnxruntime", "openvino"), default="onnxruntime",
                    help="runtime that runs both graphs for the accuracy change (openvino: the optional extra)")
     p.add_argument("--edgetpu", action="store_true", help="list the operators an Edge TPU would not run")
@@ -38,17 +51,16 @@ def run(args: argparse.Namespace) -> int:
     from prgflow.deploy.edgetpu import report_from_onnx, report_from_tflite
     from prgflow.deploy.loading import load_model
     from prgflow.deploy.onnx_export import ExportConfig, export_onnx
-    from prgflow.errors import InputError
 
+    check_options(args)
     model = load_model(args.model)
+    ext = SUFFIXES[args.format]
+    out = args.out or f"{model.name}{ext}"
+    fp32 = fp32_path(out, args.format)
+    check_output_paths(args, out, fp32)
     if not model.pretrained:
         print(f"note: {model.name} has random weights (speed and format checks only; accuracy figures are meaningless)")
-    ext = {"onnx": ".onnx", "onnx-int8": ".int8.onnx", "tflite": ".tflite", "tflite-int8": ".int8.tflite"}[args.format]
-    out = args.out or f"{model.name}{ext}"
-    if args.static_batch < 0:
-        raise InputError("--static-batch must be >= 1 (or 0 for the default)")
     if args.format.startswith("onnx"):
-        fp32 = out if args.format == "onnx" else out.replace(".int8.onnx", "") + ".fp32.onnx"
         cfg = ExportConfig(opset=args.opset, dynamic_batch=args.static_batch == 0, batch=args.static_batch or 1, warp=args.warp)
         rep = export_onnx(model.module, fp32, model.in_channels, cfg)
         print(f"wrote {fp32}: opset {rep.opset}, {'dynamic' if rep.dynamic_batch else 'static'} batch, "
@@ -61,8 +73,6 @@ def run(args: argparse.Namespace) -> int:
         return 0
     from prgflow.deploy.tflite import convert_tflite, io_types, quantize_tflite_int8, tflite_ops, tflite_runner
 
-    base = out[: -len(ext)] if out.endswith(ext) else out.removesuffix(".tflite")
-    fp32 = out if args.format == "tflite" else base + ".fp32.tflite"
     convert_tflite(model.module, fp32, model.in_channels, batch=args.static_batch or 1, warp=args.warp)
     print(f"wrote {fp32} (float32, static batch {args.static_batch or 1})")
     final = fp32
@@ -81,6 +91,51 @@ def run(args: argparse.Namespace) -> int:
 
         _print_edgetpu(report_from_tflite(model.name, tflite_ops(final), io_types(final), float32_ops(final)))
     return 0
+
+
+def check_options(args: argparse.Namespace) -> None:
+    """Everything that can be checked before the model is loaded: numbers, combinations, converters, paths."""
+    from prgflow.deploy.onnx_export import MIN_OPSET, max_opset
+
+    if args.format.startswith("onnx") and not MIN_OPSET <= args.opset <= max_opset():
+        raise InputError(f"--opset {args.opset}: use {MIN_OPSET}-{max_opset()} (ONNX has no GridSample, the warp between "
+                         f"blocks, before {MIN_OPSET}; the installed exporter writes up to {max_opset()})")
+    if args.tensor_report and args.format != "tflite-int8":
+        raise InputError(f"--tensor-report applies to --format tflite-int8 only, not {args.format}")
+    if args.float_head and args.format != "onnx-int8":
+        raise InputError(f"--float-head applies to --format onnx-int8 only, not {args.format}")
+    if args.format.startswith("tflite"):
+        from prgflow.deploy.tflite import _require as require_tflite
+
+        require_tflite()  # the optional converter is missing: say so now, not after the model is loaded
+    if args.out:
+        want = ".onnx" if args.format.startswith("onnx") else ".tflite"
+        if not args.out.endswith(want):
+            raise InputError(f"--out {args.out}: --format {args.format} writes a {want} file; name it e.g. "
+                             f"model{SUFFIXES[args.format]}")
+    check_outputs(args, files=("out", "tensor_report"))
+
+
+def fp32_path(out: str, fmt: str) -> str:
+    """The float32 graph an int8 format is quantised from, beside ``out`` (``out`` itself for the float formats)."""
+    if fmt in ("onnx", "tflite"):
+        return out
+    ext = SUFFIXES[fmt]  # ".int8.onnx" / ".int8.tflite"
+    plain = ext.removeprefix(".int8")
+    base = out[: -len(ext)] if out.endswith(ext) else out.removesuffix(plain)
+    return f"{base}.fp32{plain}"
+
+
+def check_output_paths(args: argparse.Namespace, out: str, fp32: str) -> None:
+    """Every file the export writes can be written, and none of them is the model it reads."""
+    from prgflow.io_utils import ensure_writable_file
+
+    for path in dict.fromkeys((out, fp32)):
+        ensure_writable_file(path, "--out")
+        if os.path.exists(args.model) and os.path.exists(path) and os.path.samefile(args.model, path):
+            raise InputError(f"--out {out}: would write over the model {args.model} it exports; choose another --out")
+    if args.tensor_report and os.path.realpath(args.tensor_report) in {os.path.realpath(out), os.path.realpath(fp32)}:
+        raise InputError(f"--tensor-report {args.tensor_report}: is also an exported graph; give the report its own file")
 
 
 def _write_tensor_report(path: str, fp32: str, int8: str, model, args: argparse.Namespace) -> None:

@@ -6,6 +6,9 @@ and, with ``--json``, machine-readable rows.  ``--fusion eskf`` replaces the
 paper's dead-reckoning by the IMU/flow/altimeter Kalman filter
 (:mod:`prgflow.odometry.fusion`); its rows and files carry ``+eskf`` after the
 estimator's name, so ``--fusion none eskf`` gives both side by side.
+``--on-bad-imu/range/frame`` choose what a damaged ``--log`` gets (refused by
+default; see ``prgflow odometry --help`` and docs/odometry.md); the JSON rows
+count what was repaired (``sensor_issues``).
 """
 
 from __future__ import annotations
@@ -17,8 +20,10 @@ import os
 
 import numpy as np
 
-from prgflow.cli.odometry import load_fusion_config
-from prgflow.io_utils import write_json_atomic, write_text_atomic
+from prgflow import optional
+from prgflow.cli.odometry import add_policy_arguments, issues_line, load_fusion_config, policy_from_args
+from prgflow.errors import InputError
+from prgflow.io_utils import ensure_writable_dir, ensure_writable_file, write_json_atomic, write_text_atomic
 from prgflow.odometry.derotate import PatchGeometry
 from prgflow.odometry.flights import PAPER_TRAJEVAL, FlightRun, evaluate_flight
 from prgflow.odometry.flow_estimators import DEFAULT_ESTIMATOR, build_flow_estimator
@@ -57,6 +62,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
                         "(docs/fusion.md); several give rows side by side")
     p.add_argument("--fusion-config", default=None, metavar="JSON",
                    help="noise model of the eskf: a JSON object of FusionConfig fields (default: the simulated sensors')")
+    add_policy_arguments(p)
     p.add_argument("--out", default=os.path.join("prgflow-out", "fly"), help="folder for TUM files and plots")
     p.add_argument("--json", metavar="PATH", help="write the rows as JSON")
     p.add_argument("--no-plot", action="store_true")
@@ -67,7 +73,7 @@ def _flights(args: argparse.Namespace):
     if args.log:
         from prgflow.simulation import read_euroc
 
-        yield os.path.basename(os.path.normpath(args.log)), False, read_euroc(args.log)
+        yield os.path.basename(os.path.normpath(args.log)), False, read_euroc(args.log, policy_from_args(args))
         return
     from prgflow.simulation import simulate_flight
 
@@ -75,6 +81,20 @@ def _flights(args: argparse.Namespace):
     for traj in TRAJECTORIES if args.all else (args.trajectory,):
         for noise in noises:
             yield traj, noise, simulate_flight(traj, seed=args.seed, camera_noise=noise, duration=args.duration)
+
+
+def _check_options(args: argparse.Namespace) -> None:
+    """Option values every flight needs, checked before the first flight (a late failure loses the table)."""
+    if args.refine_passes < 0:
+        raise InputError(f"--refine-passes must be >= 0, got {args.refine_passes}")
+    if args.duration is None or args.log:
+        return
+    from prgflow.simulation import make_trajectory
+
+    for traj in TRAJECTORIES if args.all else (args.trajectory,):
+        full = make_trajectory(traj, seed=args.seed).duration
+        if not 0 < args.duration <= full + 1e-9:
+            raise InputError(f"--duration must lie in (0, {full:.2f}] s for trajectory {traj!r}, got {args.duration}")
 
 
 def _save(run: FlightRun, out: str, plot: bool) -> None:
@@ -113,15 +133,22 @@ def format_table(rows: list[dict], with_paper: bool) -> str:
 def run(args: argparse.Namespace) -> int:
     import torch
 
+    ensure_writable_dir(args.out, "--out")  # output paths and options first: a bad one must not cost the run
+    if args.json:
+        ensure_writable_file(args.json, "--json")
+    _check_options(args)
     torch.set_num_threads(max(1, args.threads))  # 1 by default: extra threads lose more to contention than they gain at batch 1
     config = PipelineConfig(every=args.every, z_source=args.z_source, refine_passes=args.refine_passes,
                             geometry=PatchGeometry(downscale=args.downscale),
-                            fusion_config=load_fusion_config(args.fusion_config))
+                            fusion_config=load_fusion_config(args.fusion_config), policy=policy_from_args(args))
     estimators = {}
     for name in args.estimator:  # resolve names before any flight is simulated, to fail fast
         estimators[name] = build_flow_estimator(name, None) if name != "oracle" else None
     rows = []
     os.makedirs(args.out, exist_ok=True)
+    plot = not args.no_plot and optional.available("matplotlib")
+    if not args.no_plot and not plot:  # the plot is a by-product: fly still runs, and says what brings it
+        print(f"no trajectory plots: {optional.missing_message('matplotlib', 'plotting')} (or pass --no-plot)")
     for traj, noise, log in _flights(args):
         for name in args.estimator:
             est = estimators[name] or build_flow_estimator(name, log)
@@ -130,7 +157,7 @@ def run(args: argparse.Namespace) -> int:
                                        trajectory=traj, camera_noise=noise)
                 if fusion != "none":
                     run_ = dataclasses.replace(run_, estimator=f"{run_.estimator}+{fusion}")
-                _save(run_, args.out, plot=not args.no_plot)
+                _save(run_, args.out, plot=plot)
                 row = {**run_.row(), "fusion": fusion}
                 if run_.result.fusion is not None:  # what the filter did with the pairs
                     f = run_.result.fusion
@@ -146,6 +173,10 @@ def run(args: argparse.Namespace) -> int:
         write_json_atomic(args.json, {"config": {"every": args.every, "alignment": args.alignment, "seed": args.seed,
                                                  "z_source": args.z_source, "refine_passes": args.refine_passes,
                                                  "downscale": args.downscale, "fusion": args.fusion,
-                                                 "fusion_config": dataclasses.asdict(config.fusion_config)}, "rows": rows})
+                                                 "fusion_config": dataclasses.asdict(config.fusion_config),
+                                                 "policy": dataclasses.asdict(config.policy)}, "rows": rows})
+    for r in rows:
+        if r["sensor_issues"]:
+            print(f"{r['trajectory']} {r['estimator']}: damaged log repaired as asked: {issues_line(r['sensor_issues'])}")
     print(f"TUM files and plots in {args.out} (check with: evo_ape tum <traj>-gt.txt <traj>-est.txt)")
     return 0

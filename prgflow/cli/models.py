@@ -3,15 +3,17 @@
 from __future__ import annotations
 
 import argparse
-import json
+import fnmatch
 
+from prgflow.cli.options import check_outputs
+from prgflow.errors import InputError
 from prgflow.io_utils import write_json_atomic
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("models", help="list networks with size and FLOPs (or the shipped weights)")
     p.add_argument("--pretrained", action="store_true", help="list the shipped pretrained weights")
-    p.add_argument("--pattern", default="*", help="glob over model names")
+    p.add_argument("--pattern", default="*", help="glob over model names (e.g. 'resnet*')")
     p.add_argument("--json", metavar="PATH", help="write the rows as JSON")
     p.add_argument("--markdown", action="store_true", help="with --pretrained: print the README's Markdown table")
     p.set_defaults(func=run)
@@ -20,15 +22,24 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from prgflow.model_table import eval_by_set, model_rows, pretrained_rows
 
+    if args.markdown and not args.pretrained:
+        raise InputError("--markdown prints the table of shipped weights: give it with --pretrained")
+    if args.markdown and (args.json or args.pattern != "*"):
+        raise InputError("--markdown prints the README's whole table; --json and --pattern do not apply to it")
+    check_outputs(args, files=("json",))
     if args.pretrained and args.markdown:
         from prgflow.model_table import pretrained_markdown
 
         print(pretrained_markdown())
         return 0
     if args.pretrained:
-        rows = pretrained_rows()
-        if not rows:
+        installed = pretrained_rows()
+        rows = [r for r in installed if fnmatch.fnmatch(r["name"], args.pattern)]
+        if not installed:
             print("no pretrained weights are installed")
+        elif not rows:
+            raise InputError(f"--pattern {args.pattern!r} matches none of the shipped models; "
+                             "prgflow models --pretrained lists them")
         for r in rows:
             ev = eval_by_set(r["eval"])  # the held-out photographs' rows, not the procedural ones
             g1 = ev.get("gamma1-clean", {})
@@ -39,6 +50,8 @@ def run(args: argparse.Namespace) -> int:
                   "(E_scale/E_trans, median, held-out photographs)")
     else:
         rows = model_rows(args.pattern)
+        if not rows:
+            raise InputError(f"--pattern {args.pattern!r} matches no registered network; prgflow models lists them")
         print("FLOPs: one multiply-add = 2 FLOPs, batch 1, convolutions + linear layers. MB = float32 weights, 10^6 bytes.")
         print(f"{'name':30s} {'params':>10s} {'MB':>6s} {'GFLOPs':>7s}   paper: {'params(M)':>9s} {'GFLOPs':>7s}")
         for r in rows:

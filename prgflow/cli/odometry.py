@@ -5,6 +5,9 @@ Loads the log (``prgflow.simulation.open_log``), runs
 ground truth, when the log has it) as TUM files, plus an optional JSON summary.
 ``--fusion eskf`` fuses the flow with the IMU and the altimeter
 (:mod:`prgflow.odometry.fusion`) instead of dead-reckoning it.
+``--on-bad-imu``, ``--on-bad-range`` and ``--on-bad-frame`` choose what a
+damaged log gets (:mod:`prgflow.logpolicy`): refused by default, or repaired
+with what was affected counted in the output and the JSON.
 """
 
 from __future__ import annotations
@@ -18,7 +21,8 @@ import numpy as np
 
 from prgflow.errors import ConfigError, InputError
 from prgflow.flightlog import FlightLog
-from prgflow.io_utils import write_json_atomic
+from prgflow.io_utils import ensure_writable_dir, ensure_writable_file, write_json_atomic
+from prgflow.logpolicy import POLICIES, LogPolicy
 from prgflow.odometry.flow_estimators import DEFAULT_ESTIMATOR
 from prgflow.odometry.fusion import FUSIONS, FusionConfig
 from prgflow.simulation import BagTopics, open_log
@@ -46,18 +50,49 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
                    help="none: dead-reckoning (paper, default); eskf: Kalman filter of IMU, flow and altimeter (docs/fusion.md)")
     p.add_argument("--fusion-config", default=None, metavar="JSON",
                    help="noise model of --fusion eskf: a JSON object of FusionConfig fields (your IMU, attitude, range sensor)")
+    add_policy_arguments(p)
     p.add_argument("--out", default=None, metavar="DIR", help="write DIR/estimate.tum (and DIR/groundtruth.tum)")
     p.add_argument("--json", default=None, metavar="PATH", help="write a JSON summary")
     p.set_defaults(func=run)
+
+
+POLICY_HELP = {
+    "imu": "IMU / magnetometer with NaN samples, garbage or cut lines, stamps out of order, gaps over 0.1 s, or not "
+           "covering the camera's time span: refuse (default: one-line error) or skip (drop the bad samples, bridge the "
+           "gaps, drop the frames the IMU does not cover)",
+    "range": "used frames more than 0.5 s from a valid range reading (a NaN run, a range log shorter than the flight; "
+             "shorter dropouts are always interpolated), garbage lines: refuse (default), hold (keep the last valid "
+             "height) or skip (no height there: the flow's zoom carries it)",
+    "frame": "camera frames missing, unreadable, truncated or of another size, garbage lines in the frame list: "
+             "refuse (default) or skip (leave them out; pairs form over the remaining frames)",
+}
+
+
+def add_policy_arguments(p: argparse.ArgumentParser) -> None:
+    """``--on-bad-imu``, ``--on-bad-range``, ``--on-bad-frame`` (docs/odometry.md, prgflow.logpolicy)."""
+    for sensor, choices in POLICIES.items():
+        p.add_argument(f"--on-bad-{sensor}", default=choices[0], choices=choices, help=POLICY_HELP[sensor])
+
+
+def policy_from_args(args: argparse.Namespace) -> LogPolicy:
+    return LogPolicy(imu=args.on_bad_imu, range=args.on_bad_range, frame=args.on_bad_frame)
+
+
+def issues_line(issues: dict) -> str:
+    """``imu: 3 samples dropped; frame: 2 frames skipped`` (empty when nothing was affected)."""
+    return "; ".join(f"{sensor}: " + ", ".join(f"{n} {what.replace('_', ' ')}" for what, n in counts.items())
+                     for sensor, counts in issues.items())
 
 
 def load_log(args: argparse.Namespace) -> FlightLog:
     """The log named by ``args`` (EuRoC folders ignore the topic flags)."""
     if args.diag_fov is not None and args.camera_info_topic:
         raise InputError("give either --camera-info-topic or --diag-fov, not both")
+    if args.diag_fov is not None and not 0 < args.diag_fov < 180:
+        raise InputError(f"--diag-fov must lie in (0, 180) degrees, got {args.diag_fov}")
     topics = BagTopics(image=args.image_topic, imu=args.imu_topic, range=args.range_topic, mag=args.mag_topic,
                        camera_info=args.camera_info_topic, diag_fov_deg=args.diag_fov)
-    return open_log(args.path, topics)
+    return open_log(args.path, topics, policy_from_args(args))
 
 
 def load_fusion_config(path: str | None) -> FusionConfig:
@@ -67,8 +102,9 @@ def load_fusion_config(path: str | None) -> FusionConfig:
     try:
         with open(path, encoding="utf-8") as fh:
             values = json.load(fh)
-    except (OSError, json.JSONDecodeError) as err:
-        raise ConfigError(f"cannot read the fusion config {path}: {err}") from err
+    except (OSError, ValueError) as err:  # ValueError: not JSON, or not text at all
+        why = err.strerror if isinstance(err, OSError) and err.strerror else str(err).splitlines()[0]
+        raise ConfigError(f"--fusion-config {path}: cannot read it as JSON ({why}); give a JSON object of FusionConfig fields") from None
     return FusionConfig.from_dict(values)
 
 
@@ -82,13 +118,19 @@ def run(args: argparse.Namespace) -> int:
     from prgflow.odometry.flow_estimators import build_flow_estimator
     from prgflow.odometry.pipeline import PipelineConfig, run_odometry
 
+    if args.json:  # output paths and options first: a bad one must not cost the run
+        ensure_writable_file(args.json, "--json")
+    if args.out:
+        ensure_writable_dir(args.out, "--out")
+    config = PipelineConfig(every=args.every, fusion=args.fusion, fusion_config=load_fusion_config(args.fusion_config),
+                            policy=policy_from_args(args))
     log = load_log(args)
     estimator = build_flow_estimator(args.estimator, log)
-    config = PipelineConfig(every=args.every, fusion=args.fusion, fusion_config=load_fusion_config(args.fusion_config))
     result = run_odometry(log, estimator, config)
     summary = {"log": log.name, "path": args.path, "estimator": args.estimator, "every": args.every, "fusion": args.fusion,
                "frames": result.frames, "poses": len(result.t), "failed_pairs": int(np.sum(result.failed)),
-               "frames_per_s": result.frames_per_s}
+               "frames_per_s": result.frames_per_s, "policy": dataclasses.asdict(config.policy),
+               "sensor_issues": result.issues}
     if result.fusion is not None:
         f = result.fusion
         summary["fusion_config"] = dataclasses.asdict(config.fusion_config)
@@ -116,4 +158,6 @@ def run(args: argparse.Namespace) -> int:
         e = summary["errors_posyaw"]
         line += f"; RMSE {e['rmse_m']:.3f} m over {e['length_m']:.2f} m (position+yaw alignment)"
     print(line)
+    if result.issues:
+        print(f"damaged log repaired as asked: {issues_line(result.issues)}")
     return 0

@@ -3,48 +3,65 @@
 from __future__ import annotations
 
 import argparse
+import math
+
+from prgflow.cli.options import check_input_file, check_outputs, check_plot_path, nonneg_float, positive_float
+from prgflow.errors import DataError, InputError
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("recommend", help="pick the network/board for a quadrotor: error <= 2.5 px, then maximum FPS")
-    p.add_argument("--size", type=float, default=0, help="quadrotor size in mm (budget from the paper's Table QuadConfig)")
-    p.add_argument("--weight", type=float, default=None, help="computer weight budget, g")
-    p.add_argument("--volume", type=float, default=None, help="computer volume budget, cm^3")
-    p.add_argument("--power", type=float, default=None, help="computer power budget, W")
+    p.add_argument("--size", type=nonneg_float, default=0, help="quadrotor size in mm (budget from the paper's Table QuadConfig)")
+    p.add_argument("--weight", type=nonneg_float, default=None, help="computer weight budget, g")
+    p.add_argument("--volume", type=nonneg_float, default=None, help="computer volume budget, cm^3")
+    p.add_argument("--power", type=nonneg_float, default=None, help="computer power budget, W")
     p.add_argument("--measured", default="", help="JSON of 'prgflow bench speed' (FPS measured here)")
     p.add_argument("--measured-board", default="this-cpu", help="board name for the measured FPS")
     p.add_argument("--fps", action="append", default=[], help="BOARD:MODEL[@RUNTIME]=FPS for boards we do not have (repeatable)")
     p.add_argument("--board-spec", action="append", default=[], help="NAME:weight=G,volume=CM3,power=W (repeatable)")
     p.add_argument("--errors", default="", help="CSV: model, avg_error or e_scale,e_trans (paper px)")
     p.add_argument("--error", action="append", default=[], help="MODEL[@RUNTIME]=PX (repeatable)")
-    p.add_argument("--max-error", type=float, default=2.5)
+    p.add_argument("--max-error", type=positive_float, default=2.5, help="largest average error allowed, paper px (default 2.5)")
     p.add_argument("--plot", default="", help="write a weight-vs-FPS bubble plot (radius ~ log volume) here")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    from prgflow.errors import InputError
     from prgflow.swap.inputs import fps_from_speed_json, parse_board_spec, parse_fps, read_errors
     from prgflow.swap.recommend import Budget, budget_for_quadrotor, recommend
     from prgflow.swap.tables import BOARDS, board
 
+    check_outputs(args, files=("plot",))
+    if args.plot:
+        check_plot_path(args.plot, "--plot")
+    for option, path in (("--measured", args.measured), ("--errors", args.errors)):
+        if path:
+            check_input_file(path, option)
     boards = dict(BOARDS)
     for spec in args.board_spec:
         b = parse_board_spec(spec)
+        if not all(math.isfinite(v) and v >= 0 for v in (b.weight_g, b.volume_cm3, b.max_power_w)):
+            raise InputError(f"--board-spec {spec!r}: weight, volume and power must be finite numbers >= 0")
         boards[b.name] = b
     entries = [parse_fps(t) for t in args.fps]
+    for t, e in zip(args.fps, entries):
+        if not (math.isfinite(e.fps) and e.fps > 0):
+            raise InputError(f"--fps {t!r}: FPS must be a finite number > 0")
     if args.measured:
-        entries += fps_from_speed_json(args.measured, args.measured_board)
+        entries += _read_file(fps_from_speed_json, "--measured", args.measured, args.measured_board)
     for e in entries:  # stacks such as nanopi+coral-usb
         if e.board not in boards:
             boards[e.board] = board(e.board, boards)
-    errors = read_errors(args.errors) if args.errors else {}
+    errors = _read_file(read_errors, "--errors", args.errors) if args.errors else {}
     for t in args.error:
         try:
             k, v = t.rsplit("=", 1)
             errors[k.strip()] = float(v)
         except ValueError:
             raise InputError(f"cannot parse --error {t!r}; write MODEL[@RUNTIME]=PX") from None
+    bad = [k for k, v in errors.items() if not (math.isfinite(v) and v >= 0)]
+    if bad:
+        raise InputError(f"error of {bad[0]!r} is {errors[bad[0]]}: errors must be finite numbers >= 0 (paper px)")
     base = budget_for_quadrotor(args.size) if args.size else Budget()
     budget = Budget(args.weight if args.weight is not None else base.weight_g,
                     args.volume if args.volume is not None else base.volume_cm3,
@@ -57,3 +74,11 @@ def run(args: argparse.Namespace) -> int:
 
         plot_weight_vs_fps(entries, boards, args.plot)
     return 0 if rec.best else 1
+
+
+def _read_file(reader, option: str, path: str, *args):
+    """``reader(path, *args)``, a malformed file reported as :class:`DataError` naming ``option`` and ``path``."""
+    try:
+        return reader(path, *args)
+    except (KeyError, ValueError, TypeError, AttributeError) as err:  # a row without a field, a word for a number
+        raise DataError(f"{option} {path}: malformed ({type(err).__name__}: {err}); see prgflow recommend --help") from None

@@ -1,11 +1,19 @@
-"""``prgflow simulate``: fly a simulated drone and write the flight as a EuRoC/ASL folder."""
+"""``prgflow simulate``: fly a simulated drone and write the flight as a EuRoC/ASL folder.
+
+The output folder is checked before anything is simulated; a folder that
+already holds a flight (``DIR/mav0``) is refused unless ``--overwrite``, and
+the new flight replaces it only once it is completely written.
+"""
 
 from __future__ import annotations
 
 import argparse
+import os
 
 from tqdm import tqdm
 
+from prgflow.errors import InputError
+from prgflow.io_utils import ensure_writable_dir
 from prgflow.simulation import TRAJECTORIES, simulate_flight, write_euroc
 
 
@@ -18,18 +26,28 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--trajectory", default="circle", choices=TRAJECTORIES.names(), help="flight shape (default circle)")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder (DIR/mav0/... is written)")
+    p.add_argument("--overwrite", action="store_true", help="replace a flight already in DIR/mav0 (refused otherwise)")
     p.add_argument("--seed", type=int, default=0, help="seed of attitude excitation and sensor noise (default 0)")
     p.add_argument("--camera-noise", action="store_true", help="add read/shot noise, defocus, motion blur, exposure changes")
     p.add_argument("--duration", type=float, default=None, metavar="S", help="cut the flight after S seconds")
     p.set_defaults(func=run)
 
 
+def check_out(out: str, overwrite: bool) -> None:
+    """InputError now if ``out`` cannot take the flight (not writable, or it holds one and no ``--overwrite``)."""
+    ensure_writable_dir(out, "--out")
+    mav = os.path.join(out, "mav0")
+    if os.path.lexists(mav) and not overwrite:
+        raise InputError(f"--out {out}: {mav} already holds a flight; choose another folder, or pass --overwrite to replace it")
+
+
 def run(args: argparse.Namespace) -> int:
+    check_out(args.out, args.overwrite)
     log = simulate_flight(args.trajectory, seed=args.seed, camera_noise=args.camera_noise, duration=args.duration)
     with tqdm(total=len(log), unit="frame", desc=f"writing {log.name}") as bar:
-        mav = write_euroc(log, args.out, progress=lambda done, _total: bar.update(done - bar.n))
+        mav = write_euroc(log, args.out, progress=lambda done, _total: bar.update(done - bar.n), overwrite=args.overwrite)
     print(
         f"{log.name}: {log.cam_t[-1]:.2f} s, {len(log)} frames, {len(log.imu_t)} IMU, {len(log.range_t)} sonar, "
-        f"{len(log.gt_t)} ground-truth samples; path {log.meta['length_m']:.2f} m -> {mav}"
+        f"{len(log.gt_t)} ground-truth samples; path {log.meta['length_m']:.2f} m flown -> {mav}"
     )
     return 0

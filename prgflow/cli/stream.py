@@ -36,7 +36,8 @@ from prgflow.autopilot.optical_flow_rad import (
     sensor_yaw_in_body_frd,
 )
 from prgflow.cli.fly import TRAJECTORIES
-from prgflow.errors import ConfigError
+from prgflow.cli.options import check_outputs, positive_float, positive_int
+from prgflow.errors import ConfigError, InputError
 from prgflow.flightlog import FlightLog
 from prgflow.io_utils import write_text_atomic
 from prgflow.odometry.derotate import PatchGeometry
@@ -55,11 +56,11 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--log", metavar="PATH", help="read a EuRoC/ASL flight folder instead of simulating")
     p.add_argument("--estimator", default=DEFAULT_ESTIMATOR, metavar="NAME",
                    help=f"flow estimator (default {DEFAULT_ESTIMATOR}; px4flow, oracle, a baseline or a network)")
-    p.add_argument("--every", type=int, default=4, help="frames between estimates = one message per this many frames (default 4)")
+    p.add_argument("--every", type=positive_int, default=4, help="frames between estimates = one message per this many frames (default 4)")
     p.add_argument("--camera-noise", action="store_true", help="simulate camera noise (blur, noise, exposure)")
-    p.add_argument("--threads", type=int, default=1, help="PyTorch threads for the network (default 1)")
+    p.add_argument("--threads", type=positive_int, default=1, help="PyTorch threads for the network (default 1)")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--duration", type=float, default=None, help="cut the simulated flight to this many seconds")
+    p.add_argument("--duration", type=positive_float, default=None, help="cut the simulated flight to this many seconds")
     p.add_argument("--rate", default="realtime", choices=RATES, help="pace at the log's time (default) or send as fast as possible")
     p.add_argument("--csv", metavar="PATH", help="also write the sent OPTICAL_FLOW_RAD fields, one row per message")
     p.add_argument("--distance-sensor", action="store_true",
@@ -81,6 +82,19 @@ def _flight(args: argparse.Namespace):
     return simulate_flight(args.trajectory, seed=args.seed, camera_noise=args.camera_noise, duration=args.duration)
 
 
+def check_options(args: argparse.Namespace) -> None:
+    """Ids in range, the log folder present, ``--csv`` writable: all before the flight is simulated or read."""
+    for name, v, lo in (("--system-id", args.system_id, 1), ("--component-id", args.component_id, 1), ("--sensor-id", args.sensor_id, 0)):
+        if not lo <= v <= 255:
+            raise ConfigError(f"{name} must be {lo}-255, got {v}")
+    if args.log is not None:
+        if not os.path.isdir(args.log):
+            raise InputError(f"--log {args.log}: no such folder; give a EuRoC/ASL flight folder (one holding mav0/)")
+        if args.duration is not None:
+            raise InputError("--duration cuts a simulated flight; it does not apply to --log (cut the log itself)")
+    check_outputs(args, files=("csv",))
+
+
 def fields_csv(flow: OpticalFlowRad) -> str:
     """The messages as CSV text: a header of MAVLink field names, one row per message (float64 values)."""
     buf = io.StringIO()
@@ -93,11 +107,9 @@ def fields_csv(flow: OpticalFlowRad) -> str:
 def run(args: argparse.Namespace) -> int:
     import torch
 
-    torch.set_num_threads(max(1, args.threads))  # 1 by default: extra threads lose more to contention than they gain at batch 1
-    address = parse_address(args.mavlink)  # fail fast, before anything is simulated
-    for name, v, lo in (("--system-id", args.system_id, 1), ("--component-id", args.component_id, 1), ("--sensor-id", args.sensor_id, 0)):
-        if not lo <= v <= 255:
-            raise ConfigError(f"{name} must be {lo}-255, got {v}")
+    check_options(args)  # fail fast, before anything is simulated
+    address = parse_address(args.mavlink)
+    torch.set_num_threads(args.threads)  # 1 by default: extra threads lose more to contention than they gain at batch 1
     config = PipelineConfig(every=args.every, geometry=PatchGeometry())
     estimator = build_flow_estimator(args.estimator, None) if args.estimator != "oracle" else None
     log = _flight(args)

@@ -4,6 +4,12 @@ A config with ``stages:`` is a recipe: the base run, then each continuation stag
 from the previous stage's best weights (``prgflow.training.recipe``); the shipped models' configs
 are recipes, so ``prgflow train configs/NAME.yaml`` re-trains NAME from scratch.
 
+The run folder (``out_dir``, or ``--out-dir``) must be new or empty: a folder that holds a run is
+refused unless ``--resume`` continues it or ``--overwrite`` deletes it first (its files only), and
+``--resume`` refuses a folder that holds no run.  While a trainer uses a folder it holds the
+folder's lock (``train.lock``), so a second trainer on it is refused.  The config's values, the
+folder and ``--set`` are all checked before any training starts.
+
 Several GPUs or machines: ``torchrun --nproc-per-node N -m prgflow.cli.main train CONFIG.yaml``
 (PyTorch DistributedDataParallel; gloo on CPU, nccl on CUDA).
 """
@@ -11,6 +17,7 @@ Several GPUs or machines: ``torchrun --nproc-per-node N -m prgflow.cli.main trai
 from __future__ import annotations
 
 import argparse
+import math
 import os
 
 import yaml
@@ -20,7 +27,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("train", help="train a network from a YAML config", description=__doc__,
                        formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("config", help="YAML file of prgflow.training.TrainConfig options")
-    p.add_argument("--resume", action="store_true", help="continue from the last checkpoint in out_dir")
+    mode = p.add_mutually_exclusive_group()
+    mode.add_argument("--resume", action="store_true", help="continue from the newest intact checkpoint in out_dir")
+    mode.add_argument("--overwrite", action="store_true",
+                      help="start over in an out_dir that holds a run: delete that run's files first")
     p.add_argument("--out-dir", help="override out_dir")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override any option, e.g. --set lr=3e-4 --set max_steps=2000 (YAML values)")
@@ -31,15 +41,28 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def parse_overrides(items: list[str]) -> dict:
+    """``--set KEY=VALUE`` items as options (values read as YAML), each checked like a config file's."""
     from prgflow.errors import ConfigError
+    from prgflow.training.config import check_options
 
     out = {}
     for item in items:
         key, sep, value = item.partition("=")
-        if not sep or not key:
+        if not sep or not key.strip():
             raise ConfigError(f"--set needs KEY=VALUE, got {item!r}")
-        out[key.strip()] = yaml.safe_load(value)
+        try:
+            out[key.strip()] = yaml.safe_load(value)
+        except yaml.YAMLError:
+            raise ConfigError(f"--set {item}: the value is not valid YAML; quote it") from None
+    try:
+        check_options(out)
+    except ConfigError as err:
+        raise ConfigError(f"--set: {err}") from None
     return out
+
+
+def _px(value) -> str:
+    return f"{value:.2f} px" if isinstance(value, (int, float)) and math.isfinite(value) else "none yet"
 
 
 def _report(n_stages: int):
@@ -50,7 +73,7 @@ def _report(n_stages: int):
             return
         end = "finished" if state["finished"] else "budget reached; --resume continues"
         print(f"{label}stopped at step {state['step']} ({end}); best validation E_scale+E_trans "
-              f"{state['best_val']:.2f} px at step {state['best_step']}; out: {cfg.out_dir}")
+              f"{_px(state.get('best_val'))} at step {state.get('best_step')}; out: {cfg.out_dir}")
 
     return report
 
@@ -59,16 +82,25 @@ def run(args: argparse.Namespace) -> int:
     from prgflow.errors import ConfigError
     from prgflow.training import train
     from prgflow.training.recipe import load_recipe, run_recipe
+    from prgflow.training.run_folder import check_fresh_folder, check_resumable_folder
 
     overrides = parse_overrides(args.set)
-    if args.out_dir:
+    if args.out_dir is not None:
+        if not args.out_dir.strip():
+            raise ConfigError("--out-dir is empty; give the run folder")
         overrides["out_dir"] = args.out_dir
     cfgs = load_recipe(args.config, overrides)
     if args.stages is not None:
         if not 1 <= args.stages <= len(cfgs):
             raise ConfigError(f"--stages must be between 1 and {len(cfgs)} (the recipe's stages), not {args.stages}")
         cfgs = cfgs[: args.stages]
-    states = run_recipe(cfgs, train, resume=args.resume, progress=not args.no_progress, report=_report(len(cfgs)))
+    # the folder is checked before any work (train checks it again, holding the run lock)
+    if args.resume:
+        check_resumable_folder(cfgs[0].out_dir)
+    else:
+        check_fresh_folder(cfgs[0].out_dir, args.overwrite)
+    states = run_recipe(cfgs, train, resume=args.resume, progress=not args.no_progress, report=_report(len(cfgs)),
+                        overwrite=args.overwrite)
     if len(cfgs) > 1 and len(states) == len(cfgs) and states[-1].get("finished"):
         name = os.path.splitext(os.path.basename(args.config))[0]
         print(f"all {len(cfgs)} stages done; ship the last with: prgflow publish {cfgs[-1].out_dir} {name}")

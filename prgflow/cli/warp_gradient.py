@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from prgflow.cli.options import check_outputs, nonneg_float, positive_int
+
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
@@ -16,11 +18,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("model", help="shipped model name, run folder or .safetensors (its architecture and weights)")
     p.add_argument("--init", action="store_true", help="the model's architecture at its random initialisation")
     p.add_argument("--seed", type=int, default=0, help="seed of --init and of the batches")
-    p.add_argument("--batches", type=int, default=4, help="batches to average over")
-    p.add_argument("--batch-size", type=int, default=32)
-    p.add_argument("--gamma", default=None, help="gamma1 / gamma2 (default: what the model trained on)")
+    p.add_argument("--batches", type=positive_int, default=4, help="batches to average over")
+    p.add_argument("--batch-size", type=positive_int, default=32, help="pairs per batch (default 32)")
+    p.add_argument("--gamma", default=None, choices=("gamma1", "gamma2"), help="gamma1 / gamma2 (default: what the model trained on)")
     p.add_argument("--source", default="embedded:train+procedural", help="image source of the batches")
-    p.add_argument("--block-loss-weight", type=float, default=0.5, help="w_k of the blocks but the last")
+    p.add_argument("--block-loss-weight", type=nonneg_float, default=0.5, help="w_k of the blocks but the last")
     p.add_argument("--json", metavar="PATH", help="write the rows as JSON")
     p.set_defaults(func=run)
 
@@ -38,8 +40,7 @@ def run(args: argparse.Namespace) -> int:
     from prgflow.models import create_model_from_spec
     from prgflow.training.warp_gradient import block_gradients, format_block_gradients
 
-    if args.batches < 1 or args.batch_size < 1:
-        raise InputError("--batches and --batch-size must be positive")
+    check_outputs(args, files=("json",))
     est = Estimator.from_pretrained(args.model, device="cpu")
     spec, cfg, name = est.spec, est.meta, est.name
     torch.manual_seed(args.seed)

@@ -1,7 +1,7 @@
 """Photometric data augmentation ("DA") after the authors' code.
 
 Each image of a pair is perturbed independently, in this order, each step
-clipped to [0, 255] (PROTOCOL.md, "Data augmentation"):
+clipped to [0, 255] (docs/protocol.md, "Data augmentation"):
 
     brightness  + U(-20, 20) * k                    (of 255)
     contrast    (x - mean) * U(1 - 0.5 k, 1 + 0.5 k) + mean

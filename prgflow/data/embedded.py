@@ -1,8 +1,11 @@
-"""The embedded corpus: real photographs shipped inside installed packages.
+"""The embedded corpus: real photographs shipped inside this package.
 
-No download ever happens: every image is a file inside scikit-image,
-scikit-learn or matplotlib.  The train/test split is fixed here (and in
-``docs/data.md``) so that test photographs are never trained on.
+No download ever happens and no other package is needed: the files in
+``prgflow/data/photos/`` are byte-identical copies of sample images that
+scikit-image, scikit-learn and matplotlib ship, so pairs cut from them are the
+same as when they were read from those packages.  ``photos/LICENSES.md`` gives
+each image's origin and licence.  The train/test split is fixed here so that
+test photographs are never trained on.
 """
 
 from __future__ import annotations
@@ -12,13 +15,20 @@ from dataclasses import dataclass
 
 from prgflow.errors import DataError
 
+PHOTO_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "photos")
+SPLITS = ("train", "test", "all")
+
 
 @dataclass(frozen=True)
 class EmbeddedPhoto:
     name: str
-    package: str  # "skimage" | "sklearn" | "matplotlib"
-    filename: str
+    origin: str  # the package it was copied from: "skimage" | "sklearn" | "matplotlib" (see photos/LICENSES.md)
+    filename: str  # inside PHOTO_DIR
     split: str  # "train" | "test"
+
+    @property
+    def path(self) -> str:
+        return os.path.join(PHOTO_DIR, self.filename)
 
 
 # Natural photographs only (test patterns, binary masks and logos are left out).
@@ -48,30 +58,8 @@ EMBEDDED_PHOTOS: tuple[EmbeddedPhoto, ...] = (
 )
 
 
-def _package_dir(package: str) -> str:
-    if package == "skimage":
-        import skimage
-
-        return os.path.join(os.path.dirname(skimage.__file__), "data")
-    if package == "sklearn":
-        import sklearn
-
-        return os.path.join(os.path.dirname(sklearn.__file__), "datasets", "images")
-    if package == "matplotlib":
-        import matplotlib
-
-        return os.path.join(matplotlib.get_data_path(), "sample_data")
-    raise DataError(f"unknown package {package!r} for an embedded photo")
-
-
 def embedded_photo_paths(split: str = "train") -> list[tuple[str, str]]:
     """``[(name, path)]`` of the embedded photographs of ``split`` ("train", "test", "all")."""
-    if split not in ("train", "test", "all"):
+    if split not in SPLITS:
         raise DataError(f"embedded split must be 'train', 'test' or 'all', not {split!r}")
-    out = []
-    for photo in EMBEDDED_PHOTOS:
-        if split != "all" and photo.split != split:
-            continue
-        path = os.path.join(_package_dir(photo.package), photo.filename)
-        out.append((photo.name, path))
-    return out
+    return [(p.name, p.path) for p in EMBEDDED_PHOTOS if split == "all" or p.split == split]

@@ -1,4 +1,4 @@
-"""Pair synthesis exactly as PROTOCOL.md pins it down.
+"""Pair synthesis exactly as docs/protocol.md ("Pair synthesis") pins it down.
 
     1. a random 300 x 300 crop ``I1`` of an image (short side >= 300),
     2. ``h = [s, tx, ty]`` uniform in ``+-gamma``,

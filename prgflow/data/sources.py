@@ -158,7 +158,7 @@ def embedded_source(split: str = "train", min_side: int = 300) -> FileListSource
     paths = [p for _n, p in embedded_photo_paths(split)]
     missing = [p for p in paths if not os.path.isfile(p)]
     if missing:
-        raise DataError(f"embedded photographs missing from the installed packages: {missing}")
+        raise DataError(f"embedded photographs missing from the installed package (prgflow/data/photos): {missing}; reinstall prgflow")
     return FileListSource(name=f"embedded:{split}", paths=paths, min_side=min_side)
 
 

@@ -17,6 +17,9 @@ from __future__ import annotations
 from collections import Counter
 from dataclasses import dataclass
 
+from prgflow.errors import DeployError
+from prgflow.optional import require
+
 # Coral "Supported operations" table (TFLite builtin names)
 EDGETPU_SUPPORTED: frozenset[str] = frozenset({
     "ADD", "AVERAGE_POOL_2D", "CONCATENATION", "CONV_2D", "DEPTHWISE_CONV_2D", "EXPAND_DIMS", "FULLY_CONNECTED",
@@ -60,7 +63,7 @@ def unsupported_tflite(ops: list[str] | Counter) -> dict[str, int]:
 
 def report_from_onnx(model_name: str, onnx_path: str) -> EdgeTPUReport:
     """Map the ONNX graph's ops to TFLite builtins and check them and the tensor-rank rule."""
-    import onnx
+    onnx = require("onnx", "the Edge TPU report of an ONNX graph", DeployError)
 
     m = onnx.shape_inference.infer_shapes(onnx.load(onnx_path))
     mapped: Counter = Counter()

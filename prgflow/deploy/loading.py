@@ -63,11 +63,8 @@ def load_model(spec: str, seed: int = 0) -> LoadedModel:
     if not os.path.exists(spec) and not _is_shipped(spec) and _is_architecture(spec):
         s = spec_from_name(spec)
         return random_model(s.arch, s.size, s.warps, seed, resolution=s.resolution)
-    try:
-        from prgflow.estimator import Estimator
-    except ImportError:
-        raise DeployError(f"{spec!r} is neither ARCH:SIZE:WARPS nor a registered architecture, and pretrained "
-                          "models are not available in this build") from None
+    from prgflow.estimator import Estimator
+
     try:
         est = Estimator.from_pretrained(spec)
     except PRGFlowError:
@@ -93,10 +90,8 @@ def _is_architecture(name: str) -> bool:
 
 
 def _is_shipped(name: str) -> bool:
-    try:
-        from prgflow.estimator import Estimator
-    except ImportError:
-        return False
+    from prgflow.estimator import Estimator
+
     return name in [m["name"] for m in Estimator.list_pretrained()]
 
 

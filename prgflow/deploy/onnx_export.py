@@ -22,6 +22,7 @@ from prgflow.deploy.graph import SEPARABLE_KINDS, DeployNet
 from prgflow.deploy.loading import FinalPrediction
 from prgflow.errors import DeployError, InputError
 from prgflow.io_utils import atomic_path
+from prgflow.optional import require
 
 log = logging.getLogger(__name__)
 
@@ -60,8 +61,14 @@ def export_onnx(net: nn.Module, path: str, in_channels: int, cfg: ExportConfig =
     """Write ``net``'s final prediction as an ONNX graph at ``path`` and check it against PyTorch."""
     if cfg.opset < MIN_OPSET:
         raise InputError(f"opset {cfg.opset} has no GridSample (the warp between blocks); use opset >= {MIN_OPSET}")
+    if cfg.exporter == "torchscript" and cfg.opset > max_opset():
+        raise InputError(f"opset {cfg.opset} is beyond what the installed exporter writes; use opset {MIN_OPSET}-{max_opset()}")
     if cfg.batch < 1:
         raise InputError(f"batch must be >= 1, got {cfg.batch}")
+    require("onnx", "ONNX export", DeployError)  # torch.onnx writes the graph with it
+    require("onnxruntime", "ONNX export (its parity check)", DeployError)
+    if cfg.exporter == "dynamo":
+        require("onnxscript", "the dynamo ONNX exporter", DeployError)
     wrapped = deploy_module(net, cfg.warp)
     x = example_input(in_channels, cfg.batch)
     with atomic_path(path) as tmp, warnings.catch_warnings():
@@ -77,16 +84,26 @@ def export_onnx(net: nn.Module, path: str, in_channels: int, cfg: ExportConfig =
             torch.onnx.export(wrapped, (x,), tmp, dynamo=True, external_data=False, verbose=False, **kwargs)
         else:
             raise InputError(f"unknown exporter {cfg.exporter!r}; use 'torchscript' or 'dynamo'")
-    ops = op_types(path)
-    warp_op = "GridSample" if isinstance(wrapped, FinalPrediction) else "MatMul"
-    if warp_op not in ops and len(getattr(net, "blocks", ())) > 1 and getattr(net, "inverse_compositional", False):
-        raise DeployError(f"{path}: an IC-STN stack was exported without {warp_op}; the warp between blocks is missing")
-    # parity against the network *as trained* (its own grid_sample forward), not against the rewrite
-    err = parity(FinalPrediction(net).eval(), path, in_channels, batches=(1, 3) if cfg.dynamic_batch else (cfg.batch,))
-    if err > cfg.parity_atol:
-        raise DeployError(f"ONNX and PyTorch differ by {err:.2e} (> {cfg.parity_atol:.0e}); the export is wrong")
+        # checked before the rename: a failed export leaves an existing file at ``path`` as it was
+        ops = op_types(tmp)
+        warp_op = "GridSample" if isinstance(wrapped, FinalPrediction) else "MatMul"
+        if warp_op not in ops and len(getattr(net, "blocks", ())) > 1 and getattr(net, "inverse_compositional", False):
+            raise DeployError(f"{path}: an IC-STN stack was exported without {warp_op}; the warp between blocks is missing")
+        # parity against the network *as trained* (its own grid_sample forward), not against the rewrite
+        err = parity(FinalPrediction(net).eval(), tmp, in_channels, batches=(1, 3) if cfg.dynamic_batch else (cfg.batch,))
+        if err > cfg.parity_atol:
+            raise DeployError(f"ONNX and PyTorch differ by {err:.2e} (> {cfg.parity_atol:.0e}); the export is wrong")
     log.info("exported %s (opset %d, %s batch), parity %.2e", path, cfg.opset, "dynamic" if cfg.dynamic_batch else "static", err)
     return ExportReport(path, cfg.opset, cfg.dynamic_batch, dict(ops), err)
+
+
+def max_opset() -> int:
+    """The highest opset the installed TorchScript exporter writes (20 where torch does not say)."""
+    try:
+        from torch.onnx import _constants
+    except ImportError:  # pragma: no cover - a torch without the constants module
+        return 20
+    return int(getattr(_constants, "ONNX_TORCHSCRIPT_EXPORTER_MAX_OPSET", 20))
 
 
 def deploy_module(net: nn.Module, warp: str) -> nn.Module:
@@ -100,7 +117,7 @@ def deploy_module(net: nn.Module, warp: str) -> nn.Module:
 
 def op_types(path: str) -> Counter:
     """Operator types of an ONNX graph (including nested function bodies)."""
-    import onnx
+    onnx = require("onnx", "reading an ONNX graph", DeployError)
 
     model = onnx.load(path, load_external_data=False)
     ops = Counter(n.op_type for n in model.graph.node)
@@ -112,7 +129,7 @@ def op_types(path: str) -> Counter:
 @torch.no_grad()
 def parity(wrapped: nn.Module, path: str, in_channels: int, batches: tuple[int, ...] = (1,), threads: int = 1) -> float:
     """Max abs difference between ONNX Runtime and PyTorch outputs on random inputs of each batch size."""
-    import onnxruntime as ort
+    ort = require("onnxruntime", "the ONNX Runtime parity check", DeployError)
 
     so = ort.SessionOptions()
     so.intra_op_num_threads = threads

@@ -19,18 +19,17 @@ measured like int8's (``prgflow bench accuracy MODEL --runtimes ort-fp32,openvin
 
 from __future__ import annotations
 
-import importlib.util
 from typing import Callable
 
 import numpy as np
 
+from prgflow import optional
 from prgflow.errors import DeployError
-
-INSTALL_HINT = "install the optional extra: pip install 'prgflow[openvino]'"
 
 
 def available() -> bool:
-    return importlib.util.find_spec("openvino") is not None
+    """Whether the ``openvino`` package (extra ``prgflow[openvino]``) is installed."""
+    return optional.available("openvino")
 
 
 PRECISIONS = ("f32", "bf16")
@@ -50,8 +49,8 @@ MAX_BATCH = 64  # larger inputs run in chunks of this many pairs (one compiled m
 def openvino_runner_fn(onnx_path: str, threads: int, precision: str = "f32") -> tuple[Callable[[np.ndarray], np.ndarray], str]:
     """``(fn, notes)``: ``fn(x [B, 2C, 128, 128] float32) -> [B, 3] float64`` through OpenVINO on the CPU."""
     if not available():
-        raise DeployError(f"the OpenVINO runtime needs the openvino package; {INSTALL_HINT}")
-    import openvino as ov
+        raise DeployError(optional.missing_message("openvino", "the OpenVINO runtime"))
+    ov = optional.require("openvino", "the OpenVINO runtime", DeployError)
 
     from prgflow.deploy.runtimes import in_static_batches
 

@@ -23,6 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from prgflow.errors import DeployError
+from prgflow.optional import require
 
 
 @dataclass(frozen=True)
@@ -36,7 +37,7 @@ class OpTime:
 
 
 def _input(onnx_path: str, batch: int) -> tuple[str, np.ndarray]:
-    import onnx
+    onnx = require("onnx", "per-operator profiling", DeployError)
 
     g = onnx.load(onnx_path, load_external_data=False).graph
     inp = g.input[0]
@@ -48,7 +49,7 @@ def _input(onnx_path: str, batch: int) -> tuple[str, np.ndarray]:
 
 
 def profile_onnxruntime(onnx_path: str, threads: int = 1, runs: int = 300, warmup: int = 50, batch: int = 1) -> list[OpTime]:
-    import onnxruntime as ort
+    ort = require("onnxruntime", "profiling ONNX Runtime", DeployError)
 
     name, x = _input(onnx_path, batch)
     so = ort.SessionOptions()
@@ -78,11 +79,9 @@ def profile_onnxruntime(onnx_path: str, threads: int = 1, runs: int = 300, warmu
 
 
 def profile_openvino(onnx_path: str, threads: int = 1, runs: int = 300, warmup: int = 50, batch: int = 1) -> list[OpTime]:
-    from prgflow.deploy.openvino_runtime import INSTALL_HINT, available, cpu_properties
+    from prgflow.deploy.openvino_runtime import cpu_properties
 
-    if not available():
-        raise DeployError(f"profiling OpenVINO needs the openvino package; {INSTALL_HINT}")
-    import openvino as ov
+    ov = require("openvino", "profiling OpenVINO", DeployError)
 
     _, x = _input(onnx_path, batch)
     core = ov.Core()

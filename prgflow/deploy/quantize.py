@@ -21,6 +21,7 @@ import numpy as np
 
 from prgflow.errors import DeployError, InputError
 from prgflow.io_utils import atomic_path
+from prgflow.optional import require
 
 log = logging.getLogger(__name__)
 
@@ -89,7 +90,7 @@ class PairCalibrationReader:
 
 def head_nodes(onnx_path: str) -> list[str]:
     """Names of the blocks' regression-output Gemms (the exporter names them after ``RegressionHead.fc2``)."""
-    import onnx
+    onnx = require("onnx", "int8 quantisation", DeployError)
 
     names = [n.name for n in onnx.load(onnx_path).graph.node if n.op_type == "Gemm" and "/fc2/" in n.name]
     if not names:
@@ -99,7 +100,7 @@ def head_nodes(onnx_path: str) -> list[str]:
 
 def quantize_model(fp32_path: str, in_channels: int, cfg: QuantConfig, out_path: str) -> str:
     """Quantise the ONNX graph at ``fp32_path``; returns ``out_path``."""
-    import onnxruntime as ort
+    ort = require("onnxruntime", "int8 quantisation", DeployError)
     from onnxruntime.quantization import CalibrationMethod, QuantFormat, QuantType, quantize_static
     from onnxruntime.quantization.shape_inference import quant_pre_process
 

@@ -20,7 +20,8 @@ import numpy as np
 import torch
 
 from prgflow.deploy.loading import FinalPrediction, LoadedModel
-from prgflow.errors import InputError
+from prgflow.errors import DeployError, InputError
+from prgflow.optional import require
 from prgflow.registry import Registry
 
 
@@ -83,7 +84,7 @@ def torch_runtime(model: LoadedModel, cfg: RuntimeConfig) -> Runner:
 
 
 def ort_session(path: str, cfg: RuntimeConfig):
-    import onnxruntime as ort
+    ort = require("onnxruntime", "the ONNX Runtime runtimes", DeployError)
 
     so = ort.SessionOptions()
     so.intra_op_num_threads = cfg.threads
@@ -133,7 +134,7 @@ def fp32_onnx(model: LoadedModel, cfg: RuntimeConfig, warp: str = "separable") -
 
 def _ort_fp32(name: str, warp: str):
     def factory(model: LoadedModel, cfg: RuntimeConfig) -> Runner:
-        import onnxruntime as ort
+        ort = require("onnxruntime", f"the {name} runtime", DeployError)
 
         return ort_runner(name, fp32_onnx(model, cfg, warp), cfg, f"onnxruntime {ort.__version__}, fp32, {warp} warp")
 

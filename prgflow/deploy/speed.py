@@ -31,6 +31,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from prgflow.errors import DeployError, InputError
+from prgflow.io_utils import dumps_strict
 
 log = logging.getLogger(__name__)
 
@@ -227,7 +228,7 @@ def isa_rows(cfg: SpeedConfig, machine: str) -> list[dict]:
         if setting not in ISA_SETTINGS:
             raise InputError(f"unknown instruction-set setting {setting!r}; use one of {sorted(ISA_SETTINGS)}")
         env = {**os.environ, **ISA_SETTINGS[setting], "OMP_NUM_THREADS": "1"}
-        job = json.dumps(dict(models=list(cfg.models), warmup=cfg.warmup, repeats=cfg.repeats, round_s=cfg.round_s))
+        job = dumps_strict(dict(models=list(cfg.models), warmup=cfg.warmup, repeats=cfg.repeats, round_s=cfg.round_s))
         out = subprocess.run([sys.executable, "-m", "prgflow.deploy.speed", "--isa-worker", job], env=env,
                              capture_output=True, text=True, timeout=1800)
         if out.returncode != 0:
@@ -285,4 +286,4 @@ def _csv_cell(v) -> str:
 
 
 if __name__ == "__main__" and len(sys.argv) == 3 and sys.argv[1] == "--isa-worker":
-    print(json.dumps(_isa_worker(json.loads(sys.argv[2]))))
+    print(dumps_strict(_isa_worker(json.loads(sys.argv[2]))))

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from torch import nn
 
 from prgflow.errors import InputError
+from prgflow.optional import pyplot
 
 DEPTHS = (1, 2, 3, 4)  # layers per stage
 WIDTHS = (4, 8, 16, 32, 64)
@@ -84,10 +85,7 @@ def run_sweeps(runtimes: tuple[str, ...], threads: tuple[int, ...], warmup: int 
 
 def plot_sweeps(rows: list[dict], path: str) -> None:
     """Three panels (depth only, width only, both): parameters vs FPS, one line per runtime x threads."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot("the sweep plot")
 
     from prgflow.io_utils import atomic_path
 

@@ -13,7 +13,6 @@ in [0, 1] -> ``[B, 3]`` crop-normalised ``[s, tx, ty]``).
 
 from __future__ import annotations
 
-import importlib.util
 import logging
 import os
 
@@ -21,21 +20,24 @@ import numpy as np
 import torch
 from torch import nn
 
+from prgflow import optional
 from prgflow.deploy.onnx_export import ExportConfig, deploy_module, example_input
 from prgflow.errors import DeployError
+from prgflow.io_utils import atomic_path
 
 log = logging.getLogger(__name__)
 
-INSTALL_HINT = "install the optional extra: pip install 'prgflow[tflite]' (litert-torch)"
+_CONVERTER = ("litert_torch", "ai_edge_litert")
 
 
 def available() -> bool:
-    return all(importlib.util.find_spec(m) is not None for m in ("litert_torch", "ai_edge_litert"))
+    """Whether the TFLite converter and interpreter (extra ``prgflow[tflite]``) are installed."""
+    return all(optional.available(m) for m in _CONVERTER)
 
 
-def _require() -> None:
-    if not available():
-        raise DeployError(f"TFLite export needs litert-torch and ai-edge-litert; {INSTALL_HINT}")
+def _require(modules: tuple[str, ...] = _CONVERTER) -> None:
+    for module in modules:
+        optional.require(module, "TFLite export and inference", DeployError)
 
 
 def convert_tflite(net: nn.Module, path: str, in_channels: int, batch: int = 1, warp: str = "separable") -> str:
@@ -49,14 +51,14 @@ def convert_tflite(net: nn.Module, path: str, in_channels: int, batch: int = 1, 
         edge = litert_torch.convert(module, (x,))
     except Exception as err:  # the converter's own failure, reported in our terms
         raise DeployError(f"litert-torch could not convert the model: {type(err).__name__}: {err}") from None
-    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
-    edge.export(path)
-    with torch.no_grad():
-        ref = module(x).numpy()
-    got = tflite_runner("check", path, threads=1)(x.numpy())
-    err = float(np.abs(got - ref).max())
-    if err > ExportConfig.parity_atol:  # the ONNX export's tolerance and its reason (prgflow.deploy.onnx_export)
-        raise DeployError(f"TFLite and PyTorch differ by {err:.2e} (> {ExportConfig.parity_atol:.0e}); the conversion is wrong")
+    with atomic_path(path) as tmp:  # renamed over ``path`` only after the parity check passed
+        edge.export(tmp)
+        with torch.no_grad():
+            ref = module(x).numpy()
+        got = tflite_runner("check", tmp, threads=1)(x.numpy())
+        err = float(np.abs(got - ref).max())
+        if err > ExportConfig.parity_atol:  # the ONNX export's tolerance and its reason (prgflow.deploy.onnx_export)
+            raise DeployError(f"TFLite and PyTorch differ by {err:.2e} (> {ExportConfig.parity_atol:.0e}); the conversion is wrong")
     log.info("converted %s (parity %.2e)", path, err)
     return path
 
@@ -78,7 +80,7 @@ def quantize_tflite_int8(fp32_path: str, out_path: str, batches: list[np.ndarray
 
     The file keeps the fp32 file's static batch.
     """
-    _require()
+    _require((*_CONVERTER, "ai_edge_quantizer"))
     from ai_edge_litert.interpreter import Interpreter
     from ai_edge_quantizer import calibrator, quantizer, recipe, recipe_manager
 
@@ -97,7 +99,8 @@ def quantize_tflite_int8(fp32_path: str, out_path: str, batches: list[np.ndarray
     calib.calibrate({key: samples}, manager)
     q = quantizer.Quantizer(fp32_path)
     q.load_quantization_recipe(quant_recipe)
-    q.quantize(calib.get_model_qsvs()).export_model(out_path, overwrite=True)
+    with atomic_path(out_path) as tmp:  # an existing file is replaced only by a complete one
+        q.quantize(calib.get_model_qsvs()).export_model(tmp, overwrite=True)
     return out_path
 
 

@@ -16,8 +16,10 @@ import numpy as np
 
 from prgflow.data import frozen_set
 from prgflow.metrics import pair_errors
+from prgflow.optional import pyplot
 from prgflow.refinement.confidence import (
     Calibration,
+    certifiability_batch,
     confidence_from_zncc,
     expected_calibration_error,
     fit_calibration,
@@ -37,8 +39,9 @@ class ConfidenceBenchConfig:
     good_px: float = 2.0
 
 
-def score_set(estimator_name: str, set_name: str, n: int, source: str) -> tuple[np.ndarray, np.ndarray]:
-    """``(zncc [n], error [n])``: the ZNCC under each estimate and its ``E_scale + E_trans`` (inf = no estimate)."""
+def score_set(estimator_name: str, set_name: str, n: int, source: str) -> tuple[np.ndarray, np.ndarray, tuple]:
+    """``(zncc [n], error [n], (g1, g2, preds))``: the ZNCC under each estimate, its ``E_scale + E_trans``
+    (inf = no estimate), and the grey patches ``[n, H, W]`` with the estimates (for the certifiability)."""
     from prgflow.baselines import get_baseline
 
     fs = frozen_set(set_name, n, source)
@@ -47,7 +50,7 @@ def score_set(estimator_name: str, set_name: str, n: int, source: str) -> tuple[
     preds = np.stack([base.estimate(g1[k, ..., 0], g2[k, ..., 0]) for k in range(len(fs))])
     zn = np.array([alignment_score(g1[k, ..., 0], g2[k, ..., 0], preds[k])[0] for k in range(len(fs))])
     es, et = pair_errors(preds, fs.labels)
-    return zn, es + et
+    return zn, es + et, (g1[..., 0], g2[..., 0], preds)
 
 
 def run_confidence_bench(cfg: ConfidenceBenchConfig, progress=lambda it, **kw: it) -> dict:
@@ -59,7 +62,7 @@ def run_confidence_bench(cfg: ConfidenceBenchConfig, progress=lambda it, **kw: i
     cal_z, cal_e = [], []
     jobs = [(e, s) for e in cfg.estimators for s in cfg.calibration_sets]
     for est, s in progress(jobs, desc="calibration"):
-        z, e = score_set(est, s, cfg.n, cfg.calibration_source)
+        z, e, _ = score_set(est, s, cfg.n, cfg.calibration_source)  # the logistic is fitted on the ZNCC alone
         cal_z.append(z)
         cal_e.append(e)
     cal = fit_calibration(np.concatenate(cal_z), np.concatenate(cal_e), cfg.good_px,
@@ -68,8 +71,8 @@ def run_confidence_bench(cfg: ConfidenceBenchConfig, progress=lambda it, **kw: i
     tests = []
     jobs = [(e, s) for e in cfg.estimators for s in cfg.test_sets]
     for est, s in progress(jobs, desc="test"):
-        z, e = score_set(est, s, cfg.n, cfg.test_source)
-        conf = confidence_from_zncc(z, cal)
+        z, e, (g1, g2, preds) = score_set(est, s, cfg.n, cfg.test_source)
+        conf = confidence_from_zncc(z, cal, certifiability_batch(g1, g2, preds, cal))
         rows = reliability(conf, e, cfg.good_px)
         kept = conf >= 0.5
         tests.append({
@@ -85,10 +88,7 @@ def run_confidence_bench(cfg: ConfidenceBenchConfig, progress=lambda it, **kw: i
 
 def plot_reliability(doc: dict, path: str) -> None:
     """Left: error vs ZNCC per estimator (test sets); right: reliability diagram (confidence vs observed good rate)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot("the reliability plot")
 
     from prgflow.io_utils import atomic_path
 

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 from prgflow.io_utils import atomic_path
 from prgflow.metrics import accuracy
+from prgflow.optional import pyplot
 
 SHORT = {"VanillaNet4": "VN", "ResNet4": "RN", "SqueezeNet4": "SqN", "MobileNet4": "MN", "ShuffleNet4": "ShN"}
 
@@ -38,10 +39,7 @@ def accuracy_rows(rows: list[dict], which: str) -> list[dict]:
 
 def plot_acc_combined(small: list[dict], large: list[dict], path: str, subtitle: str) -> None:
     """Three panels of grouped bars (small blue, large orange), ours solid and the paper's hatched."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot("the accuracy bar chart")
     import numpy as np
 
     fig, axes = plt.subplots(1, 3, figsize=(13, 3.8))

@@ -61,7 +61,7 @@ def _self_supervised(spec: str, lr: float, options: dict, gamma: tuple[float, fl
 
 def _teacher(extra: dict) -> torch.nn.Module:
     from prgflow.models import create_model
-    from prgflow.training.checkpoint import load_weights
+    from prgflow.models.weights import load_weights
 
     info = extra.get("teacher")
     keys = ("arch", "size", "warps", "grey", "weights")

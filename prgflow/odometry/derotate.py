@@ -35,7 +35,7 @@ import numpy as np
 
 from prgflow.errors import InputError
 
-LABEL_PX = 150.0  # patch pixels per crop-normalised label unit (300 px crop / 2), PROTOCOL.md
+LABEL_PX = 150.0  # patch pixels per crop-normalised label unit (300 px crop / 2), docs/protocol.md
 
 
 @dataclass(frozen=True)

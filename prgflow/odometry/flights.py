@@ -55,6 +55,7 @@ class FlightRun:
             "frames_per_s": self.result.frames_per_s,
             "failed_pairs": int(self.result.failed.sum()),
             "pairs": len(self.result.failed),
+            "sensor_issues": self.result.issues,  # what the sensor policy dropped, bridged or held (prgflow.logpolicy)
         }
 
 

@@ -80,18 +80,14 @@ FLOW_ESTIMATORS.add("oracle", _oracle)
 
 
 def _baseline_names() -> list[str]:
-    try:
-        from prgflow.baselines import list_baselines
-    except ImportError:
-        return []
+    from prgflow.baselines import list_baselines
+
     return list_baselines()
 
 
 def _pretrained_names() -> list[str]:
-    try:
-        from prgflow.estimator import Estimator
-    except ImportError:
-        return []
+    from prgflow.estimator import Estimator
+
     return [m["name"] if isinstance(m, dict) else str(m) for m in Estimator.list_pretrained()]
 
 

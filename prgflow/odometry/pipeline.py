@@ -21,9 +21,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from prgflow.errors import ConfigError, InputError
+from prgflow.errors import ConfigError, DataError, InputError, PRGFlowError
 from prgflow.flightlog import FlightLog
-from prgflow.odometry.altimeter import AltimeterConfig, altitude_at
+from prgflow.logpolicy import LogPolicy, apply_policy, count_issue, hint, merge_issues, source_of
+from prgflow.odometry.altimeter import AltimeterConfig, altitude_at, gate_ranges
 from prgflow.odometry.deadreckon import body_displacements, hold_failures, integrate
 from prgflow.odometry.derotate import (
     PatchGeometry,
@@ -63,10 +64,12 @@ class PipelineConfig:
     confidence: bool = True  # score every pair (ZNCC of the aligned patches, calibrated: prgflow.refinement.confidence)
     fusion: str = "none"  # "none": dead-reckoning (paper); "eskf": IMU + flow + altimeter Kalman filter (fusion.py)
     fusion_config: FusionConfig = field(default_factory=FusionConfig)
+    # damaged logs: refuse (default) or repair, per sensor (prgflow.logpolicy)
+    policy: LogPolicy = field(default_factory=LogPolicy)
 
     def __post_init__(self) -> None:
         if self.every < 1:
-            raise ConfigError(f"every must be >= 1 frame, got {self.every}")
+            raise ConfigError(f"every (--every) must be >= 1 frame, got {self.every}")
         if self.batch < 1:
             raise ConfigError(f"batch must be >= 1, got {self.batch}")
         if self.z_source not in Z_SOURCES:
@@ -90,6 +93,8 @@ class OdometryResult:
     # [N - 1] per-pair quality in [0, 1] (1 = trust fully, 0 = no estimate / reject); None = not computed
     confidence: np.ndarray | None = None
     fusion: FusionResult | None = None  # the ESKF's covariances and gate decisions (fusion="eskf"), else None
+    # {sensor: {what: count}}: samples / frames the sensor policy dropped, bridged or held (prgflow.logpolicy)
+    issues: dict = field(default_factory=dict)
 
     @property
     def processing_s(self) -> float:
@@ -102,6 +107,14 @@ class OdometryResult:
 
 
 def run_odometry(log: FlightLog, estimator: FlowEstimator, config: PipelineConfig = PipelineConfig()) -> OdometryResult:
+    """Run the pipeline on ``log``; damaged sensor data is refused or repaired per ``config.policy`` first.
+
+    Everything the policy can refuse is checked before the estimator runs
+    (a frame that fails to decode mid-run is the exception).  An estimator
+    built from the log (the oracle) must see the same frames: build it from
+    ``apply_policy(log, config.policy)`` when that repairs the log.
+    """
+    log = apply_policy(log, config.policy)
     log.validate()
     if log.range_t.size == 0:
         raise InputError(f"{log.name}: the odometry needs a range sensor (sonar) to scale the flow; the log has none")
@@ -110,6 +123,8 @@ def run_odometry(log: FlightLog, estimator: FlowEstimator, config: PipelineConfi
     if len(idx) < 2:
         raise InputError(f"{log.name}: {len(log)} frames give no pair with every={config.every}")
     t_f = log.cam_t[idx]
+    issues: dict = {}
+    rng, known, measured = _altitude_at_frames(log, t_f, config, issues)
 
     t0 = time.perf_counter()
     q_imu = madgwick_batch(log.imu_t, log.gyro, log.accel, log.mag, config.madgwick)
@@ -117,13 +132,10 @@ def run_odometry(log: FlightLog, estimator: FlowEstimator, config: PipelineConfi
     sec["attitude"] += time.perf_counter() - t0
 
     R_rel0 = _relative_rotations(W_R_C, config.derotate)
-    warps0, zncc = _estimate_warps(log, estimator, idx, R_rel0, config, sec)
+    warps0, zncc = _estimate_warps(log, estimator, idx, R_rel0, config, sec, issues)
     confidence = confidence_from_zncc(zncc, load_calibration()) if config.confidence else None
 
     t0 = time.perf_counter()
-    rng, known = altitude_at(t_f, log.range_t, log.range_m, config.altimeter)
-    if not known.any():
-        raise InputError(f"{log.name}: no valid altimeter reading at any frame; check the range sensor (gating: {config.altimeter})")
     warps = warps0
     z_source = config.z_source
     if z_source == "auto":
@@ -149,12 +161,67 @@ def run_odometry(log: FlightLog, estimator: FlowEstimator, config: PipelineConfi
         log_.warning("%s: %s gave no estimate for %d of %d pairs (velocity held)", log.name, estimator.name, n_fail, len(failed))
     result = OdometryResult(
         t=t_f, pos=pos, quat=matrix_to_quat(W_R_B), vel=vel, warps=warps, depth=depth[1:],
-        altitude_known=known[1:], failed=failed, frames=int(idx[-1]) + 1, seconds=sec,
+        altitude_known=measured[1:], failed=failed, frames=int(idx[-1]) + 1, seconds=sec,
         confidence=None if confidence is None else np.where(failed, 0.0, confidence),
+        issues=merge_issues(log.issues, issues),
     )
     if config.fusion == "eskf":  # replaces pos/vel by the filter's; same times, frame and start
         result = fuse_odometry(result, log.imu_t, log.accel, quat_to_matrix(q_imu), rng, known, config.fusion_config, z_source)
     return result
+
+
+def _altitude_at_frames(
+    log: FlightLog, t_f: np.ndarray, config: PipelineConfig, issues: dict
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Gated range at the used frames, frames without one refused or filled per ``config.policy.range``.
+
+    Returns ``(range [N], known [N], measured [N])``: ``measured`` marks frames
+    with a valid reading within ``max_hold_s``; ``known`` also the frames the
+    ``hold`` policy gave the last valid height (``skip`` leaves them unknown:
+    the estimated zoom carries the depth and the flow the height).
+    """
+    rng, measured = altitude_at(t_f, log.range_t, log.range_m, config.altimeter)
+    src = source_of(log, "range")
+    if not measured.any():
+        raise InputError(f"{src}: no valid altimeter reading at any frame; check the range sensor (gating: {config.altimeter})")
+    if measured.all():
+        return rng, measured, measured
+    missing = ~measured
+    policy = config.policy.range
+    if policy == "refuse":
+        a, b = _longest_run(missing)
+        valid_t = np.asarray(log.range_t)[gate_ranges(log.range_t, log.range_m, config.altimeter)]
+        ends = f"; its valid readings end at {valid_t[-1]:.3f} s" if t_f[b] > valid_t[-1] else ""
+        raise InputError(
+            f"{src}: {int(missing.sum())} of {len(t_f)} used frames have no valid range reading within "
+            f"{config.altimeter.max_hold_s:g} s (the longest stretch {t_f[a]:.3f}-{t_f[b]:.3f} s{ends}); check the sonar, "
+            f"or pass {hint('range', 'hold')} to keep the last height or {hint('range', 'skip')} to let the flow carry it"
+        )
+    if policy == "skip":
+        count_issue(issues, "range", "frames_unmeasured", int(missing.sum()))
+        return rng, measured, measured
+    count_issue(issues, "range", "frames_held", int(missing.sum()))
+    held = rng.copy()
+    last = rng[int(np.argmax(measured))]  # before the first reading: the first one
+    for k in range(len(held)):
+        if measured[k]:
+            last = held[k]
+        else:
+            held[k] = last
+    return held, np.ones_like(measured), measured
+
+
+def _longest_run(mask: np.ndarray) -> tuple[int, int]:
+    """First and last index of the longest run of True in ``mask`` (which has one)."""
+    best, start = (0, -1), None
+    for k, v in enumerate(list(mask) + [False]):
+        if v and start is None:
+            start = k
+        elif not v and start is not None:
+            if k - 1 - start > best[1] - best[0]:
+                best = (start, k - 1)
+            start = None
+    return best
 
 
 def _attitude_at(t_f: np.ndarray, log: FlightLog, q_imu: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -168,53 +235,74 @@ def _relative_rotations(W_R_C: np.ndarray, derotate: bool) -> np.ndarray:
     return relative_rotation(W_R_C[:-1], W_R_C[1:])
 
 
+def _load_frame(log: FlightLog, i: int, policy: LogPolicy, issues: dict) -> np.ndarray | None:
+    """Frame ``i`` as grey ``[h, w]``; a frame that fails to load or has another size is refused or skipped (None)."""
+    try:
+        frame = log.load_frame(i)
+        w, h = log.image_size
+        shape = np.shape(frame)
+        if len(shape) != 2 or shape != (h, w):
+            raise DataError(f"frame {i} of {log.name} is {'x'.join(str(n) for n in shape[::-1])} px, the camera's are {w}x{h}")
+        return frame
+    except (PRGFlowError, OSError) as err:
+        if policy.frame == "refuse":
+            raise DataError(f"{err} (frame {i}, t={log.cam_t[i]:.6f} s); pass {hint('frame', 'skip')} to leave bad frames out") from None
+        log_.warning("%s: frame %d skipped: %s", log.name, i, err)
+        count_issue(issues, "frame", "frames_skipped", 1)
+        return None
+
+
 def _estimate_warps(
-    log: FlightLog, estimator: FlowEstimator, idx: np.ndarray, R_rel: np.ndarray, config: PipelineConfig, sec: dict
+    log: FlightLog, estimator: FlowEstimator, idx: np.ndarray, R_rel: np.ndarray, config: PipelineConfig, sec: dict,
+    issues: dict,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Cut the de-rotated patch pairs frame by frame and run the estimator on them (streamed in ``batch``es).
 
     Returns the warps ``[P, 3]`` and the ZNCC of each pair's patches aligned by
     its warp ``[P]`` (NaN = no estimate; the raw score behind the confidence).
+    A frame skipped by the frame policy leaves both its pairs without an estimate.
     """
     K = np.asarray(log.K, float)
     geom = config.geometry
     warps = np.full((len(idx) - 1, 3), np.nan)
     zncc = np.full(len(idx) - 1, np.nan)
     pending: list[PatchPair] = []
-    start = 0
+    pending_j: list[int] = []  # pair index of each pending pair
 
     def flush() -> None:
-        nonlocal start
         t = time.perf_counter()
-        warps[start : start + len(pending)] = estimator.estimate_pairs(pending)
+        warps[pending_j] = estimator.estimate_pairs(pending)
         sec["estimator"] += time.perf_counter() - t
         if config.confidence:
             t = time.perf_counter()
-            for k, pair in enumerate(pending):
-                zncc[start + k] = alignment_score(pair.p1, pair.p2, warps[start + k])[0]
+            for j, pair in zip(pending_j, pending):
+                zncc[j] = alignment_score(pair.p1, pair.p2, warps[j])[0]
             sec["rest"] += time.perf_counter() - t
-        start += len(pending)
         pending.clear()
+        pending_j.clear()
 
-    def load(i: int) -> np.ndarray:
+    def levels(i: int) -> list | None:
         t = time.perf_counter()
-        frame = log.load_frame(int(i))
+        frame = _load_frame(log, int(i), config.policy, issues)
         sec["load"] += time.perf_counter() - t
-        return frame
-
-    frame = load(idx[0])
-    t = time.perf_counter()
-    level_prev = pyramid(frame, geom.levels)
-    sec["patches"] += time.perf_counter() - t
-    for j in range(len(idx) - 1):
-        frame = load(idx[j + 1])
+        if frame is None:
+            return None
         t = time.perf_counter()
-        level_next = pyramid(frame, geom.levels)
-        M1, M2 = derotated_patch_maps(K, R_rel[j], geom)
-        p1, p2 = extract_patch(level_prev, M1, geom), extract_patch(level_next, M2, geom)
-        pending.append(PatchPair(p1, p2, int(idx[j]), int(idx[j + 1]), M1, M2, geom))
-        level_prev = level_next
+        out = pyramid(frame, geom.levels)
         sec["patches"] += time.perf_counter() - t
+        return out
+
+    level_prev = levels(idx[0])
+    for j in range(len(idx) - 1):
+        level_next = levels(idx[j + 1])
+        if level_prev is not None and level_next is not None:
+            t = time.perf_counter()
+            M1, M2 = derotated_patch_maps(K, R_rel[j], geom)
+            p1, p2 = extract_patch(level_prev, M1, geom), extract_patch(level_next, M2, geom)
+            pending.append(PatchPair(p1, p2, int(idx[j]), int(idx[j + 1]), M1, M2, geom))
+            pending_j.append(j)
+            sec["patches"] += time.perf_counter() - t
+        level_prev = level_next
         if len(pending) == config.batch:
             flush()
     if pending:
@@ -238,6 +326,8 @@ def _dead_reckon(
     pos = integrate(d_B, np.array([0.0, 0.0, rng[first] * W_R_B[first, 2, 2]]))
     if z_source == "altimeter":
         pos[known, 2] = rng[known] * W_R_B[known, 2, 2]
+        for k in np.flatnonzero(~known[1:]) + 1:  # an altimeter gap: the flow carries the last height on
+            pos[k, 2] = pos[k - 1, 2] + d_B[k - 1, 2]
     return pos, d_B / dt[:, None], depth, failed
 
 

@@ -23,16 +23,22 @@ from __future__ import annotations
 
 import logging
 import os
+import shutil
+import tempfile
 from typing import Callable
 
 import cv2
 import numpy as np
 import yaml
 
-from prgflow.errors import DataError
+from prgflow.errors import DataError, InputError
 from prgflow.flightlog import FlightLog
 from prgflow.io_utils import atomic_path, write_text_atomic
+from prgflow.logpolicy import LogPolicy, count_issue, hint, mag_at_imu
 from prgflow.simulation.logcheck import validate_log
+from prgflow.simulation.logfiles import (
+    CsvRows, frame_problem, frame_size, load_yaml, read_csv_rows, read_frame_list, yaml_numbers, yaml_T_BS,
+)
 
 log = logging.getLogger(__name__)
 
@@ -65,12 +71,54 @@ def _sensor_yaml(sensor_type: str, comment: str, B_T_S: np.ndarray, **fields) ->
     return yaml.safe_dump(doc, sort_keys=False, default_flow_style=None)
 
 
-def write_euroc(log_: FlightLog, path: str, progress: Callable[[int, int], None] | None = None) -> str:
+def write_euroc(log_: FlightLog, path: str, progress: Callable[[int, int], None] | None = None, overwrite: bool = False) -> str:
     """Write ``log_`` as a EuRoC/ASL folder ``path/mav0``; returns that folder.
 
     ``progress(done, total)`` is called after every frame (the CLI shows a bar).
+    The flight is written under a temporary name inside ``path`` and renamed
+    to ``mav0`` when complete, so an interrupted write leaves no half flight.
+    An existing ``path/mav0`` is refused (InputError) unless ``overwrite``; it
+    is then replaced only once the new one is complete.  Nothing else in
+    ``path`` is touched.
     """
     mav = os.path.join(path, "mav0")
+    if os.path.lexists(mav) and not overwrite:
+        raise InputError(f"{mav} already exists (a flight written before?); write to another folder, "
+                         "or replace it with overwrite=True (prgflow simulate --overwrite)")
+    if os.path.exists(path) and not os.path.isdir(path):
+        raise InputError(f"{path} is a file, not a folder; give a folder to write the flight into")
+    os.makedirs(path, exist_ok=True)
+    partial = tempfile.mkdtemp(prefix=".mav0-partial-", dir=path)
+    try:
+        _write_mav(log_, partial, progress)
+        os.chmod(partial, 0o777 & ~_umask())  # mkdtemp makes it 0700
+        _replace(partial, mav)
+    finally:
+        if os.path.exists(partial):
+            shutil.rmtree(partial, ignore_errors=True)
+    return mav
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+def _replace(new: str, target: str) -> None:
+    """Rename folder ``new`` to ``target``; an existing ``target`` is moved aside first and removed after."""
+    if not os.path.lexists(target):
+        os.rename(new, target)
+        return
+    old = tempfile.mkdtemp(prefix=".mav0-old-", dir=os.path.dirname(target))
+    aside = os.path.join(old, "mav0")
+    os.rename(target, aside)
+    os.rename(new, target)
+    shutil.rmtree(old, ignore_errors=True)
+
+
+def _write_mav(log_: FlightLog, mav: str, progress: Callable[[int, int], None] | None) -> None:
+    """Every file of the EuRoC folder ``mav`` (the ``mav0`` level)."""
     os.makedirs(os.path.join(mav, "cam0", "data"), exist_ok=True)
     cam_ns = to_ns(log_.cam_t)
     names = []
@@ -78,7 +126,7 @@ def write_euroc(log_: FlightLog, path: str, progress: Callable[[int, int], None]
         name = f"{stamp}.png"
         with atomic_path(os.path.join(mav, "cam0", "data", name)) as tmp:
             if not cv2.imwrite(tmp, log_.load_frame(i)):
-                raise DataError(f"cannot write frame {i} to {path}: is the disk full or read-only?")
+                raise DataError(f"cannot write frame {i} to {mav}: is the disk full or read-only?")
         names.append(name)
         if progress is not None:
             progress(i + 1, len(cam_ns))
@@ -137,71 +185,48 @@ def write_euroc(log_: FlightLog, path: str, progress: Callable[[int, int], None]
     }
     info.update({k: log_.meta[k] for k in ("simulated", "trajectory", "seed", "camera_noise", "length_m", "paper_length_m") if k in log_.meta})
     write_text_atomic(os.path.join(mav, "prgflow.yaml"), yaml.safe_dump(info, sort_keys=False))
-    return mav
 
 
 def read_csv(path: str, min_cols: int) -> tuple[np.ndarray, np.ndarray]:
-    """A EuRoC CSV -> (int64 ns stamps [N], float values [N, k]); '#' lines skipped; NaN allowed."""
-    if not os.path.isfile(path):
-        raise DataError(f"{path} not found")
-    stamps, rows = [], []
-    with open(path, encoding="utf-8") as f:
-        for lineno, line in enumerate(f, 1):
-            line = line.strip()
-            if not line or line.startswith("#"):
-                continue
-            parts = line.split(",")
-            try:
-                stamps.append(int(parts[0]))
-                rows.append([float(x) for x in parts[1:]])
-            except ValueError:
-                raise DataError(f"{path}:{lineno}: not a number in {line!r}") from None
-            if len(rows[-1]) < min_cols - 1 or len(rows[-1]) != len(rows[0]):
-                raise DataError(f"{path}:{lineno}: expected {max(min_cols, len(rows[0]) + 1)} columns, got {len(parts)}")
-    if not stamps:
-        raise DataError(f"{path} has no data rows")
-    return np.asarray(stamps, dtype=np.int64), np.asarray(rows, dtype=np.float64)
+    """A EuRoC CSV -> (int64 ns stamps [N], float values [N, k]); '#' lines skipped; NaN allowed; any bad line refused."""
+    rows = read_csv_rows(path, min_cols)
+    rows.refuse_bad("fix or delete that line")
+    return rows.stamps, rows.values
 
 
-def _load_yaml(path: str) -> dict:
-    if not os.path.isfile(path):
-        return {}
-    with open(path, encoding="utf-8") as f:
-        text = f.read()
-    # OpenCV-style YAML files start with a %YAML:1.0 directive PyYAML rejects
-    text = "\n".join(line for line in text.splitlines() if not line.startswith("%YAML"))
-    try:
-        return yaml.safe_load(text) or {}
-    except yaml.YAMLError as err:
-        raise DataError(f"{path} is not valid YAML: {err}") from None
-
-
-def _T_BS(doc: dict, path: str) -> np.ndarray:
-    if "T_BS" not in doc:
-        return np.eye(4)
-    data = doc["T_BS"]["data"] if isinstance(doc["T_BS"], dict) else doc["T_BS"]
-    T = np.asarray(data, dtype=np.float64)
-    if T.size != 16:
-        raise DataError(f"{path}: T_BS must have 16 numbers, got {T.size}")
-    return T.reshape(4, 4)
+def _sensor_rows(path: str, min_cols: int, what: str, sensor: str, policy: str, issues: dict) -> CsvRows:
+    """Rows of a sensor CSV; bad lines refused (``policy == "refuse"``) or dropped and counted."""
+    rows = read_csv_rows(path, min_cols, what)
+    if policy == "refuse":
+        rows.refuse_bad(f"fix or delete that line, or pass {hint('range' if sensor == 'range' else 'imu', 'skip')}")
+    count_issue(issues, sensor, "samples_dropped", len(rows.bad))
+    return rows
 
 
 def find_mav_folder(path: str) -> str:
     """``path/mav0`` or ``path`` itself, whichever holds ``cam0/``; DataError otherwise."""
+    if not os.path.exists(path):
+        raise DataError(f"flight log {path} not found")
+    if not os.path.isdir(path):
+        raise DataError(f"{path} is a file, not a EuRoC/ASL folder (mav0/cam0/ or cam0/ inside)")
     for cand in (os.path.join(path, "mav0"), path):
         if os.path.isdir(os.path.join(cand, "cam0")):
             return cand
-    found = sorted(os.listdir(path)) if os.path.isdir(path) else None
-    raise DataError(
-        f"{path} is not a EuRoC/ASL folder: expected mav0/cam0/ or cam0/ inside, found {found if found is not None else 'no folder'}"
-    )
+    found = sorted(os.listdir(path))
+    shown = ", ".join(found[:8]) + (", ..." if len(found) > 8 else "") if found else "nothing"
+    raise DataError(f"{path} is not a EuRoC/ASL folder: expected mav0/cam0/ or cam0/ inside, found {shown}")
 
 
 class EurocFrames:
-    """Lazy frame loader: ``i -> grey uint8`` (undistorted when the sensor.yaml has distortion)."""
+    """Lazy frame loader: ``i -> grey uint8 [h, w]`` (undistorted when the sensor.yaml has distortion).
+
+    A frame that cannot be decoded, or is not ``size`` = (w, h), is a DataError
+    naming its file (the pipeline refuses or skips it per the frame policy).
+    """
 
     def __init__(self, paths: list[str], K: np.ndarray, dist: np.ndarray, size: tuple[int, int]) -> None:
         self.paths = paths
+        self.size = size
         self.maps = None
         if np.any(dist != 0):
             self.maps = cv2.initUndistortRectifyMap(K, dist, None, K, size, cv2.CV_16SC2)
@@ -210,89 +235,137 @@ class EurocFrames:
         img = cv2.imread(self.paths[i], cv2.IMREAD_GRAYSCALE)
         if img is None:
             raise DataError(f"cannot read frame {self.paths[i]}: missing or corrupt")
+        if (img.shape[1], img.shape[0]) != tuple(self.size):
+            raise DataError(f"frame {self.paths[i]} is {img.shape[1]}x{img.shape[0]} px, the camera's are {self.size[0]}x{self.size[1]}")
         if self.maps is not None:
             img = cv2.remap(img, self.maps[0], self.maps[1], cv2.INTER_LINEAR)
         return img
 
 
-def _read_camera(mav: str) -> tuple[np.ndarray, list[str], np.ndarray, np.ndarray, tuple[int, int], np.ndarray]:
-    sensor_path = os.path.join(mav, "cam0", "sensor.yaml")
-    doc = _load_yaml(sensor_path)
+def _intrinsics(doc: dict, sensor_path: str) -> tuple[np.ndarray, np.ndarray]:
     if "intrinsics" not in doc:
         raise DataError(f"{sensor_path} is missing or has no 'intrinsics: [fu, fv, cu, cv]'; the camera intrinsics are needed")
-    fu, fv, cu, cv = (float(v) for v in doc["intrinsics"][:4])
+    fu, fv, cu, cv = yaml_numbers(doc, "intrinsics", 4, sensor_path)[:4]
+    if fu <= 0 or fv <= 0:
+        raise DataError(f"{sensor_path}: 'intrinsics' [fu, fv, cu, cv] needs positive focal lengths, got {doc['intrinsics']!r}")
     K = np.array([[fu, 0.0, cu], [0.0, fv, cv], [0.0, 0.0, 1.0]])
-    dist = np.asarray(doc.get("distortion_coefficients", [0, 0, 0, 0]), dtype=np.float64)
+    dist = yaml_numbers(doc, "distortion_coefficients", 4, sensor_path) if "distortion_coefficients" in doc else np.zeros(4)
     if doc.get("distortion_model", "radial-tangential") not in ("radial-tangential", "radtan", "plumb_bob", "none"):
         raise DataError(f"{sensor_path}: distortion model {doc['distortion_model']!r} is not supported (radial-tangential only)")
-    csv_path = os.path.join(mav, "cam0", "data.csv")
-    if not os.path.isfile(csv_path):
-        raise DataError(f"{csv_path} not found: a EuRoC camera folder lists its frames there")
-    stamps, names = [], []
-    with open(csv_path, encoding="utf-8") as f:
-        for line in f:
-            line = line.strip()
-            if line and not line.startswith("#"):
-                stamp, _, name = line.partition(",")
-                stamps.append(int(stamp))
-                names.append(name.strip())
-    paths = [os.path.join(mav, "cam0", "data", n) for n in names]
-    missing = [p for p in paths if not os.path.isfile(p)]
-    if missing:
-        raise DataError(f"{len(missing)} frames listed in {csv_path} are missing, first {missing[0]}")
+    return K, dist
+
+
+def _camera_size(doc: dict, sensor_path: str, paths: list[str]) -> tuple[int, int]:
+    """(w, h) from the sensor.yaml's ``resolution``, else from the first readable frame."""
     if "resolution" in doc:
-        size = (int(doc["resolution"][0]), int(doc["resolution"][1]))
-    else:
-        first = cv2.imread(paths[0], cv2.IMREAD_GRAYSCALE) if paths else None
-        size = (first.shape[1], first.shape[0]) if first is not None else (0, 0)
-    return np.asarray(stamps, dtype=np.int64), paths, K, dist, size, _T_BS(doc, sensor_path)
+        w, h = yaml_numbers(doc, "resolution", 2, sensor_path)[:2]
+        if w < 1 or h < 1 or w != int(w) or h != int(h):
+            raise DataError(f"{sensor_path}: 'resolution' must be two positive whole numbers [width, height], got {doc['resolution']!r}")
+        return int(w), int(h)
+    for p in paths:
+        size = frame_size(p)
+        if size is not None:
+            return size
+    return (0, 0)
 
 
-def read_euroc(path: str) -> FlightLog:
-    """Read a EuRoC/ASL folder (ours or a real EuRoC MAV sequence) into a validated FlightLog."""
-    mav = find_mav_folder(path)
-    cam_ns, frame_paths, K, dist, size, B_T_cam = _read_camera(mav)
-    imu_csv = os.path.join(mav, "imu0", "data.csv")
-    if not os.path.isfile(imu_csv):
-        raise DataError(f"{imu_csv} not found: odometry needs the IMU")
-    imu_ns, imu = read_csv(imu_csv, 7)
-    B_T_imu = _T_BS(_load_yaml(os.path.join(mav, "imu0", "sensor.yaml")), imu_csv)
-    imu_t = imu_ns * 1e-9
-    mag = None
+def _frames(mav: str, policy: LogPolicy, issues: dict) -> tuple[np.ndarray, list[str], tuple[int, int], dict]:
+    """Frame stamps (ns) and files of ``cam0/``: bad list lines and bad files refused or skipped."""
+    csv_path = os.path.join(mav, "cam0", "data.csv")
+    doc = load_yaml(os.path.join(mav, "cam0", "sensor.yaml"))
+    stamps, names, bad = read_frame_list(csv_path)
+    if bad and policy.frame == "refuse":
+        n, why = bad[0]
+        more = f" (and {len(bad) - 1} more bad lines)" if len(bad) > 1 else ""
+        raise DataError(f"{csv_path}:{n}: {why}{more}; fix or delete that line, or pass {hint('frame', 'skip')}")
+    count_issue(issues, "frame", "frames_skipped", len(bad))
+    paths = [os.path.join(mav, "cam0", "data", n) for n in names]
+    size = _camera_size(doc, os.path.join(mav, "cam0", "sensor.yaml"), paths)
+    if size == (0, 0):
+        raise DataError(f"{csv_path}: no listed frame can be read and cam0/sensor.yaml gives no 'resolution'; check the frames")
+    problems = [(p, frame_problem(p, size)) for p in paths]
+    broken = [(p, why) for p, why in problems if why is not None]
+    if broken and policy.frame == "refuse":
+        p, why = broken[0]
+        more = f" ({len(broken)} of {len(paths)} frames listed in {csv_path} are bad)" if len(broken) > 1 else ""
+        raise DataError(f"frame {p} is {why}{more}; fix or remove it, or pass {hint('frame', 'skip')}")
+    count_issue(issues, "frame", "frames_skipped", len(broken))
+    good = [k for k, (_p, why) in enumerate(problems) if why is None]
+    if not good:
+        raise DataError(f"{csv_path}: none of its {len(stamps) + len(bad)} frames is usable"
+                        + (f" (first: {broken[0][0]} is {broken[0][1]})" if broken else ""))
+    return np.asarray([stamps[k] for k in good], dtype=np.int64), [paths[k] for k in good], size, doc
+
+
+def _read_camera(mav: str, policy: LogPolicy, issues: dict):
+    cam_ns, paths, size, doc = _frames(mav, policy, issues)
+    sensor_path = os.path.join(mav, "cam0", "sensor.yaml")
+    K, dist = _intrinsics(doc, sensor_path)
+    return cam_ns, paths, K, dist, size, yaml_T_BS(doc, sensor_path)
+
+
+def _read_mag(mav: str, imu_t: np.ndarray, cam_t: np.ndarray, policy: LogPolicy, issues: dict) -> np.ndarray | None:
     mag_csv = os.path.join(mav, "mag0", "data.csv")
-    if os.path.isfile(mag_csv):
-        mag_ns, mag_vals = read_csv(mag_csv, 4)
-        mag = mag_vals[:, :3] if np.array_equal(mag_ns, imu_ns) else np.stack(
-            [np.interp(imu_t, mag_ns * 1e-9, mag_vals[:, k]) for k in range(3)], axis=1
-        )
-    range_t, range_m = np.zeros(0), np.zeros(0)
-    range_csv = os.path.join(mav, "range0", "data.csv")
-    if os.path.isfile(range_csv):
-        r_ns, r_vals = read_csv(range_csv, 2)
-        range_t, range_m = r_ns * 1e-9, r_vals[:, 0]
-    info = _load_yaml(os.path.join(mav, "prgflow.yaml"))
-    meta: dict = {"source": "euroc", "path": mav, "distortion": dist.tolist()}
-    meta.update({k: v for k, v in info.items() if k not in ("name", "K", "image_size")})
-    gt_t = gt_pos = gt_quat = None
+    if not os.path.exists(mag_csv):
+        return None
+    rows = _sensor_rows(mag_csv, 4, "a EuRoC magnetometer file (stamp,m_x,m_y,m_z)", "mag", policy.imu, issues)
+    return mag_at_imu(imu_t, rows.stamps * 1e-9, rows.values, cam_t, policy, mag_csv, issues)
+
+
+def _read_groundtruth(mav: str, meta: dict) -> tuple[np.ndarray | None, np.ndarray | None, np.ndarray | None]:
     for folder in GT_FOLDERS:
         gt_csv = os.path.join(mav, folder, "data.csv")
-        if os.path.isfile(gt_csv):
+        if os.path.exists(gt_csv):
             gt_ns, gt = read_csv(gt_csv, 8)
-            gt_t, gt_pos, gt_quat = gt_ns * 1e-9, gt[:, 0:3], gt[:, 3:7]
             if gt.shape[1] >= 16:
                 meta.update(gt_vel=gt[:, 7:10], gt_gyro_bias=gt[:, 10:13], gt_accel_bias=gt[:, 13:16])
             meta["gt_source"] = folder
-            break
+            meta["sources"]["gt"] = gt_csv
+            return gt_ns * 1e-9, gt[:, 0:3], gt[:, 3:7]
+    return None, None, None
+
+
+def read_euroc(path: str, policy: LogPolicy = LogPolicy()) -> FlightLog:
+    """Read a EuRoC/ASL folder (ours or a real EuRoC MAV sequence) into a validated FlightLog.
+
+    Damaged files are refused or repaired per sensor by ``policy``
+    (:mod:`prgflow.logpolicy`); what was dropped is counted in ``issues``.
+    """
+    mav = find_mav_folder(path)
+    issues: dict = {}
+    cam_ns, frame_paths, K, dist, size, B_T_cam = _read_camera(mav, policy, issues)
+    cam_t = cam_ns * 1e-9
+    imu_csv = os.path.join(mav, "imu0", "data.csv")
+    if not os.path.exists(imu_csv):
+        raise DataError(f"{imu_csv} not found: odometry needs the IMU")
+    imu_rows = _sensor_rows(imu_csv, 7, "a EuRoC IMU file (stamp,gyro x3,accel x3)", "imu", policy.imu, issues)
+    imu_t = imu_rows.stamps * 1e-9
+    B_T_imu = yaml_T_BS(load_yaml(os.path.join(mav, "imu0", "sensor.yaml")), imu_csv)
+    sources = {"cam": os.path.join(mav, "cam0", "data.csv"), "imu": imu_csv}
+    mag = _read_mag(mav, imu_t, np.sort(cam_t), policy, issues)
+    if mag is not None:
+        sources["mag"] = os.path.join(mav, "mag0", "data.csv")
+    range_t, range_m = np.zeros(0), np.zeros(0)
+    range_csv = os.path.join(mav, "range0", "data.csv")
+    if os.path.exists(range_csv):
+        rows = _sensor_rows(range_csv, 2, "a range file (stamp,range_m)", "range", policy.range, issues)
+        range_t, range_m = rows.stamps * 1e-9, rows.values[:, 0]
+        sources["range"] = range_csv
+    info = load_yaml(os.path.join(mav, "prgflow.yaml"))
+    meta: dict = {"source": "euroc", "path": mav, "distortion": dist.tolist()}
+    meta.update({k: v for k, v in info.items() if k not in ("name", "K", "image_size")})
+    meta["sources"] = sources
+    gt_t, gt_pos, gt_quat = _read_groundtruth(mav, meta)
     name = str(info.get("name") or os.path.basename(os.path.dirname(os.path.abspath(mav))) or "euroc")
     flight = FlightLog(
         name=name,
-        cam_t=cam_ns * 1e-9,
+        cam_t=cam_t,
         load_frame=EurocFrames(frame_paths, K, dist, size),
         K=K,
         B_T_C=np.linalg.inv(B_T_imu) @ B_T_cam,
         imu_t=imu_t,
-        gyro=imu[:, 0:3],
-        accel=imu[:, 3:6],
+        gyro=imu_rows.values[:, 0:3],
+        accel=imu_rows.values[:, 3:6],
         mag=mag,
         range_t=range_t,
         range_m=range_m,
@@ -301,6 +374,7 @@ def read_euroc(path: str) -> FlightLog:
         gt_quat=gt_quat,
         image_size=size,
         meta=meta,
+        issues=issues,
     )
     log.info("read EuRoC folder %s: %d frames, %d IMU samples", mav, len(flight), len(imu_t))
-    return validate_log(flight)
+    return validate_log(flight, policy)

@@ -96,6 +96,12 @@ class FrameRenderer:
         return self._cached(int(i))
 
 
+def flown_length(traj: Trajectory, duration: float, rate_hz: float = 1000.0) -> float:
+    """Length (m) of the path flown in the first ``duration`` s (polyline at ``rate_hz``)."""
+    t = np.linspace(0.0, duration, max(2, int(np.ceil(duration * rate_hz)) + 1))
+    return float(np.linalg.norm(np.diff(traj.position(t), axis=0), axis=1).sum())
+
+
 def _grid(rate_hz: float, duration: float) -> np.ndarray:
     return np.arange(int(np.floor(duration * rate_hz + 1e-9)) + 1) / rate_hz
 
@@ -136,7 +142,8 @@ def simulate_flight(
         "trajectory": trajectory,
         "seed": seed,
         "camera_noise": camera_noise,
-        "length_m": traj.length_m,
+        "length_m": traj.length_m if duration >= traj.duration - 1e-9 else flown_length(traj, duration),  # what was flown
+        "full_length_m": traj.length_m,
         "paper_length_m": TRAJECTORIES.get(trajectory).paper_length_m,
         "full_duration_s": traj.duration,
         "rates_hz": {"cam": cam.rate_hz, "imu": config.imu.rate_hz, "range": config.sonar.rate_hz, "gt": config.gt_rate_hz},

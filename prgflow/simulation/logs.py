@@ -14,6 +14,7 @@ import numpy as np
 
 from prgflow.errors import DataError
 from prgflow.flightlog import FlightLog
+from prgflow.logpolicy import LogPolicy
 from prgflow.registry import Registry
 from prgflow.simulation.euroc import find_mav_folder, read_euroc
 from prgflow.simulation.rosbag import read_rosbag
@@ -36,7 +37,7 @@ class BagTopics:
 class LogFormat:
     name: str
     detect: Callable[[str], bool]
-    open: Callable[[str, BagTopics], FlightLog]
+    open: Callable[[str, BagTopics, LogPolicy], FlightLog]
 
 
 LOG_FORMATS: Registry[LogFormat] = Registry("log format")
@@ -56,26 +57,30 @@ def _is_bag(path: str) -> bool:
     return ros1 or ros2
 
 
-LOG_FORMATS.add("euroc", LogFormat("euroc", _is_euroc, lambda p, _t: read_euroc(p)))
+LOG_FORMATS.add("euroc", LogFormat("euroc", _is_euroc, lambda p, _t, policy: read_euroc(p, policy)))
 LOG_FORMATS.add(
     "rosbag",
     LogFormat(
         "rosbag",
         _is_bag,
-        lambda p, t: read_rosbag(p, t.image, t.imu, range_topic=t.range, mag_topic=t.mag, camera_info_topic=t.camera_info, K=t.K,
-                                diag_fov_deg=t.diag_fov_deg),
+        lambda p, t, policy: read_rosbag(p, t.image, t.imu, range_topic=t.range, mag_topic=t.mag, camera_info_topic=t.camera_info,
+                                         K=t.K, diag_fov_deg=t.diag_fov_deg, policy=policy),
     ),
 )
 
 
-def open_log(path: str, topics: BagTopics = BagTopics()) -> FlightLog:
-    """Read the flight log at ``path`` in whichever registered format it is."""
+def open_log(path: str, topics: BagTopics = BagTopics(), policy: LogPolicy = LogPolicy()) -> FlightLog:
+    """Read the flight log at ``path`` in whichever registered format it is.
+
+    Damaged data is refused or repaired per sensor by ``policy``
+    (:mod:`prgflow.logpolicy`); the returned log's ``issues`` count what was.
+    """
     if not os.path.exists(path):
         raise DataError(f"flight log {path} not found")
     for name in LOG_FORMATS:
         fmt = LOG_FORMATS.get(name)
         if fmt.detect(path):
-            return fmt.open(path, topics)
+            return fmt.open(path, topics, policy)
     raise DataError(
         f"{path} is neither a EuRoC/ASL folder (mav0/cam0/ or cam0/) nor a ROS bag (.bag file or a folder with metadata.yaml)"
     )

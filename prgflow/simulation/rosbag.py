@@ -27,8 +27,10 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from prgflow.errors import DataError, InputError
+from prgflow.errors import DataError, InputError, PRGFlowError
 from prgflow.flightlog import FlightLog
+from prgflow.logpolicy import LogPolicy, count_issue, hint, mag_at_imu
+from prgflow.optional import require
 from prgflow.registry import Registry
 from prgflow.simulation.camera import DOWNWARD_B_T_C, intrinsics_from_fov
 from prgflow.simulation.logcheck import validate_log
@@ -134,6 +136,42 @@ def _camera_info(msg: object) -> tuple[np.ndarray, np.ndarray]:
     return np.asarray(k, dtype=np.float64).reshape(3, 3), np.asarray(d, dtype=np.float64)
 
 
+def _open_reader(path: str):
+    """An opened ``rosbags`` AnyReader of ``path``; DataError when it is not a readable bag."""
+    highlevel = require("rosbags.highlevel", "reading ROS bags", DataError)
+    from rosbags.typesys import Stores, get_typestore
+
+    try:
+        reader = highlevel.AnyReader([Path(path)], default_typestore=get_typestore(Stores.ROS2_HUMBLE))
+        reader.open()
+    except Exception as err:  # noqa: BLE001 - any failure here means "not a bag we can read"
+        why = str(err).splitlines()[0] if str(err) else type(err).__name__
+        raise DataError(f"{path} is not a readable ROS 1 bag or ROS 2 bag folder ({why}); check the file") from None
+    return reader
+
+
+def _check_topics(path: str, reader: object, wanted: dict) -> None:
+    topics = reader.topics
+    listing = ", ".join(f"{t} [{info.msgtype}]" for t, info in sorted(topics.items())) or "none"
+    for role, (topic, types) in wanted.items():
+        if topic not in topics:
+            raise DataError(f"{path}: {role} topic {topic!r} not found; the bag has: {listing}")
+        if topics[topic].msgtype not in types:
+            raise DataError(f"{path}: {role} topic {topic!r} is {topics[topic].msgtype}, expected {' or '.join(types)}")
+
+
+def _image(msg: object, msgtype: str, frames: BagFrames, policy: LogPolicy, where: str, issues: dict) -> bool:
+    """Decode one image into ``frames``; False when it is bad and the frame policy skips it."""
+    try:
+        frames.append(decode_image(msg, msgtype))
+        return True
+    except (DataError, ValueError, cv2.error) as err:
+        if policy.frame == "refuse":
+            raise DataError(f"{where}: {err}; pass {hint('frame', 'skip')} to leave such frames out") from None
+        count_issue(issues, "frame", "frames_skipped", 1)
+        return False
+
+
 def read_rosbag(
     path: str,
     image_topic: str,
@@ -144,17 +182,16 @@ def read_rosbag(
     K: np.ndarray | None = None,
     diag_fov_deg: float | None = None,
     B_T_C: np.ndarray | None = None,
+    policy: LogPolicy = LogPolicy(),
 ) -> FlightLog:
     """Read a ROS 1 ``.bag`` or a ROS 2 bag folder into a validated FlightLog.
 
     Intrinsics come from ``camera_info_topic``, else ``K`` (3x3 pixels), else
-    ``diag_fov_deg`` (square pixels, centred principal point); a
-    missing topic or a topic of the wrong type is a :class:`DataError` that
-    lists the bag's topics.
+    ``diag_fov_deg`` (square pixels, centred principal point); a file that is
+    not a bag, a missing topic or a topic of the wrong type is a
+    :class:`DataError` (the latter two list the bag's topics).  Damaged data
+    is refused or repaired per sensor by ``policy`` (:mod:`prgflow.logpolicy`).
     """
-    from rosbags.highlevel import AnyReader, AnyReaderError
-    from rosbags.typesys import Stores, get_typestore
-
     if not os.path.exists(path):
         raise DataError(f"bag {path} not found")
     wanted = {"image": (image_topic, IMAGE_TYPES), "imu": (imu_topic, ("sensor_msgs/msg/Imu",))}
@@ -165,43 +202,40 @@ def read_rosbag(
     ):
         if topic:
             wanted[role] = (topic, types)
-    if K is None and diag_fov_deg is None and not camera_info_topic:
-        raise InputError("camera intrinsics unknown: name a camera_info topic, or give K or the diagonal field of view")
+    reader = _open_reader(path)
+    issues: dict = {}
     try:
-        reader = AnyReader([Path(path)], default_typestore=get_typestore(Stores.ROS2_HUMBLE))
-        reader.open()
-    except (AnyReaderError, OSError) as err:
-        raise DataError(f"cannot open bag {path}: {err}") from None
-    try:
-        topics = reader.topics
-        listing = ", ".join(f"{t} [{info.msgtype}]" for t, info in sorted(topics.items())) or "none"
-        for role, (topic, types) in wanted.items():
-            if topic not in topics:
-                raise DataError(f"{path}: {role} topic {topic!r} not found; the bag has: {listing}")
-            if topics[topic].msgtype not in types:
-                raise DataError(f"{path}: {role} topic {topic!r} is {topics[topic].msgtype}, expected {' or '.join(types)}")
+        _check_topics(path, reader, wanted)
+        if K is None and diag_fov_deg is None and not camera_info_topic:
+            raise InputError(f"{path}: camera intrinsics unknown: name a camera_info topic, or give K or the diagonal field of view")
         role_of = {topic: role for role, (topic, _t) in wanted.items()}
         conns = [c for c in reader.connections if c.topic in role_of]
         frames = BagFrames()
         cam_t, imu_t, imu, range_t, range_m, mag_t, mag, infos = [], [], [], [], [], [], [], []
-        for conn, record_ns, raw in reader.messages(connections=conns):
-            msg = reader.deserialize(raw, conn.msgtype)
-            role, t = role_of[conn.topic], _stamp(msg, record_ns)
-            if role == "image":
-                frames.append(decode_image(msg, conn.msgtype))
-                cam_t.append(t)
-            elif role == "imu":
-                imu_t.append(t)
-                imu.append(_xyz(msg.angular_velocity) + _xyz(msg.linear_acceleration))
-            elif role == "range":
-                r = float(msg.range)
-                range_t.append(t)
-                range_m.append(r if msg.min_range <= r <= msg.max_range else np.nan)
-            elif role == "mag":
-                mag_t.append(t)
-                mag.append(_xyz(msg.magnetic_field))
-            elif not infos:
-                infos.append(_camera_info(msg))
+        try:
+            for conn, record_ns, raw in reader.messages(connections=conns):
+                msg = reader.deserialize(raw, conn.msgtype)
+                role, t = role_of[conn.topic], _stamp(msg, record_ns)
+                if role == "image":
+                    if _image(msg, conn.msgtype, frames, policy, f"{path} topic {conn.topic!r} at t={t:.6f} s", issues):
+                        cam_t.append(t)
+                elif role == "imu":
+                    imu_t.append(t)
+                    imu.append(_xyz(msg.angular_velocity) + _xyz(msg.linear_acceleration))
+                elif role == "range":
+                    r = float(msg.range)
+                    range_t.append(t)
+                    range_m.append(r if msg.min_range <= r <= msg.max_range else np.nan)
+                elif role == "mag":
+                    mag_t.append(t)
+                    mag.append(_xyz(msg.magnetic_field))
+                elif not infos:
+                    infos.append(_camera_info(msg))
+        except PRGFlowError:
+            raise
+        except Exception as err:  # noqa: BLE001 - a damaged chunk or message inside the bag
+            why = str(err).splitlines()[0] if str(err) else type(err).__name__
+            raise DataError(f"{path}: the bag is damaged and cannot be read to the end ({why})") from None
     finally:
         reader.close()
     frames.close()
@@ -221,8 +255,8 @@ def read_rosbag(
     if mag_topic:
         if not mag:
             raise DataError(f"{path}: the magnetometer topic {mag_topic!r} has no messages")
-        m = np.asarray(mag, dtype=np.float64)
-        mag_arr = np.stack([np.interp(imu_t_arr, np.asarray(mag_t), m[:, k]) for k in range(3)], axis=1)
+        mag_arr = mag_at_imu(imu_t_arr, np.asarray(mag_t), np.asarray(mag, dtype=np.float64), np.sort(np.asarray(cam_t)),
+                             policy, f"{path} topic {mag_topic!r}", issues)
     load = UndistortedFrames(frames, K, dist) if np.any(dist != 0) else frames
     flight = FlightLog(
         name=os.path.basename(os.path.normpath(path)),
@@ -238,7 +272,9 @@ def read_rosbag(
         range_m=np.asarray(range_m, dtype=np.float64),
         image_size=(frames.shape[1], frames.shape[0]),
         meta={"source": "rosbag", "path": path, "topics": {r: t for r, (t, _ty) in wanted.items()}, "mag_unit": "T",
-              "B_T_C_assumed": B_T_C is None, "frames": frames},
+              "B_T_C_assumed": B_T_C is None, "frames": frames,
+              "sources": {{"image": "cam"}.get(r, r): f"{path} topic {t!r}" for r, (t, _ty) in wanted.items()}},
+        issues=issues,
     )
     log.info("read bag %s: %d frames, %d IMU samples, %d range readings", path, len(cam_t), len(imu_t), len(range_t))
-    return validate_log(flight)
+    return validate_log(flight, policy)

@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from prgflow.io_utils import atomic_path
+from prgflow.optional import pyplot
 from prgflow.swap.recommend import FpsEntry
 from prgflow.swap.tables import Board, quadrotor_table
 
@@ -17,10 +18,7 @@ def bubble_radius(volume_cm3: float | np.ndarray, scale: float = 6.0) -> np.ndar
 
 def plot_weight_vs_fps(entries: list[FpsEntry], boards: dict[str, Board], path: str, title: str = "") -> None:
     """Weight (g, log x) vs FPS (log y); marker radius proportional to log volume; one colour per runtime."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot("the weight-vs-FPS plot")
 
     fig, ax = plt.subplots(figsize=(7, 5))
     runtimes = sorted({e.runtime for e in entries})
@@ -59,10 +57,7 @@ def power_split() -> list[dict[str, float]]:
 
 def plot_power_pies(path: str) -> None:
     """Fig. "Power" style: total hover power vs frame size, one pie per frame, radius ~ g/W."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot("the power pie chart")
 
     rows = power_split()
     fig, ax = plt.subplots(figsize=(8, 4.5))

@@ -15,18 +15,20 @@ import os
 
 
 def _read_json(path: str) -> dict | None:
+    """A JSON object, or None (missing, unreadable, or not an object)."""
     try:
         with open(path, encoding="utf-8") as f:
-            return json.load(f)
-    except (OSError, json.JSONDecodeError):
+            obj = json.load(f)
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError):
         return None
+    return obj if isinstance(obj, dict) else None
 
 
 def _trained_steps(folder: str, cfg: dict) -> int:
     trained = cfg.get("trained_steps")
     if trained is None:
         trained = (_read_json(os.path.join(folder, "last.json")) or {}).get("step", 0)
-    return int(trained)
+    return trained if isinstance(trained, int) and not isinstance(trained, bool) else 0
 
 
 def warm_start_steps(init_from: str, _seen: frozenset[str] = frozenset()) -> int:
@@ -45,11 +47,22 @@ def warm_start_steps(init_from: str, _seen: frozenset[str] = frozenset()) -> int
     return _trained_steps(folder, prev) + int(behind)
 
 
+def _step(row: dict) -> int | None:
+    try:
+        return int(float(row.get("step") or ""))
+    except (TypeError, ValueError, OverflowError):
+        return None
+
+
 def read_log(path: str) -> list[dict]:
     """A run's ``train_log.csv`` rows; a run restarted from scratch in the same folder appends from
-    step 0 again, and only its last pass is kept."""
-    with open(path, newline="", encoding="utf-8") as f:
-        rows = [r for r in csv.DictReader(f) if r.get("step")]
+    step 0 again, and only its last pass is kept.  A row without a readable step (one a crash cut
+    short) is left out."""
+    with open(path, newline="", encoding="utf-8", errors="replace") as f:
+        rows = [r for r in csv.DictReader(f) if _step(r) is not None]
+    for r in rows:
+        r.setdefault("loss", "")
+        r["loss"] = r["loss"] or ""
     restart = max((i for i in range(1, len(rows)) if rows[i]["loss"]
                    and int(float(rows[i]["step"])) < int(float(rows[i - 1]["step"]))), default=0)
     return rows[restart:]

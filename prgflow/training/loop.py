@@ -2,16 +2,24 @@
 
 Resumption is exact: batches are a pure function of ``(seed, rank, step)``
 (``prgflow.data.stream.StepBatches``), and model, optimiser and scheduler
-states come back from the last checkpoint (``prgflow.training.checkpoint``).
+states come back from the newest intact checkpoint (``prgflow.training.checkpoint``).
 Under ``torchrun`` (``WORLD_SIZE`` > 1) the model is wrapped in PyTorch's
 ``DistributedDataParallel`` (gloo on CPU, nccl on CUDA); each rank draws its
 own batches, rank 0 writes logs and checkpoints.
+
+The run folder is protected (``prgflow.training.run_folder``): a fresh run
+needs a new or empty folder (``overwrite`` deletes an earlier run first), and
+rank 0 holds the folder's run lock (``prgflow.training.run_lock``) while it
+trains.  Everything that can be refused (the folder, the warm-start weights,
+the loss, the image sources) is checked before the folder is touched.
 """
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import dataclasses
+import io
 import logging
 import math
 import os
@@ -21,17 +29,21 @@ import torch
 import torch.distributed as dist
 from torch.utils.data import DataLoader
 
+from prgflow import optional
 from prgflow.data.frozen import frozen_set
+from prgflow.data.sources import build_source
 from prgflow.data.stream import StepBatches, StreamConfig
-from prgflow.errors import ConfigError
+from prgflow.errors import CheckpointError, ConfigError
 from prgflow.evaluation.deep import evaluate_model
-from prgflow.io_utils import write_json_atomic
+from prgflow.io_utils import write_json_atomic, write_text_atomic
 from prgflow.losses.transforms import network_input
 from prgflow.models import count_params, create_model
-from prgflow.training.checkpoint import load_checkpoint, load_weights, read_last, save_checkpoint, save_weights
-from prgflow.training.config import TrainConfig
+from prgflow.training.checkpoint import has_checkpoint, load_checkpoint, load_weights, save_checkpoint, save_weights
+from prgflow.training.config import TrainConfig, checked
 from prgflow.training.ema import WeightAverage
 from prgflow.training.losses_hook import supervised_block_loss
+from prgflow.training.run_folder import check_fresh_folder, clear_run
+from prgflow.training.run_lock import run_lock
 from prgflow.training.schedule import SCHEDULES
 
 log = logging.getLogger(__name__)
@@ -59,29 +71,59 @@ def build_loss(cfg: TrainConfig):
                                          cfg.component_loss_weights)
 
         return loss_fn
-    try:
-        from prgflow.losses import build_training_loss  # provided by the losses package
-    except ImportError as err:
-        raise ConfigError(f"loss {cfg.loss!r} needs prgflow.losses.build_training_loss ({err})") from None
+    from prgflow.losses import build_training_loss
+
     return build_training_loss(cfg)
 
 
-class _CsvLog:
-    """CSV of the run; on resume, rows logged after the resumed step are dropped
-    (they belong to the interval the crash lost and are logged again)."""
+def _row_step(row: dict) -> int | None:
+    try:
+        return int(float(row.get("step") or ""))
+    except ValueError:
+        return None
 
-    def __init__(self, path: str, resume: bool, start_step: int) -> None:
-        self.path = path
-        kept = []
-        if resume and os.path.isfile(path):
-            with open(path, newline="", encoding="utf-8") as f:
-                kept = [r for r in csv.DictReader(f) if r.get("step") and int(float(r["step"])) <= start_step]
-        self.f = open(path, "w", newline="", encoding="utf-8")
+
+def prepare_log(path: str, start_step: int) -> int:
+    """Make ``path`` a log of :data:`CSV_FIELDS` that holds no row after ``start_step``; returns the rows dropped.
+
+    A log that needs nothing dropped is left as it is (the run appends to it); otherwise the rows kept
+    are written to a new file that replaces the old one atomically (never truncated in place).  Rows
+    after ``start_step`` belong to the interval a crash lost (they are logged again); a row cut short
+    by a crash, or one that cannot be read, is dropped with them.
+    """
+    header = ",".join(CSV_FIELDS) + "\r\n"
+    if not os.path.isfile(path) or os.path.getsize(path) == 0:
+        write_text_atomic(path, header)
+        return 0
+    with open(path, newline="", encoding="utf-8", errors="replace") as f:
+        text = f.read()
+    cut = 0 if text.endswith("\n") else 1  # the last line has no end: a crash cut it short
+    if cut:
+        text = text[: text.rfind("\n") + 1]
+    reader = csv.DictReader(io.StringIO(text))
+    rows = list(reader)
+    kept = [r for r in rows if (s := _row_step(r)) is not None and s <= start_step and None not in r]
+    if not cut and tuple(reader.fieldnames or ()) == CSV_FIELDS and len(kept) == len(rows):
+        return 0
+    out = io.StringIO()
+    w = csv.DictWriter(out, fieldnames=CSV_FIELDS, extrasaction="ignore")
+    w.writeheader()
+    for r in kept:
+        w.writerow({k: r.get(k) or "" for k in CSV_FIELDS})
+    write_text_atomic(path, out.getvalue())
+    return len(rows) - len(kept) + cut
+
+
+class _CsvLog:
+    """CSV of the run, appended to; on resume, rows logged after the resumed step are dropped first
+    (:func:`prepare_log`)."""
+
+    def __init__(self, path: str, start_step: int) -> None:
+        dropped = prepare_log(path, start_step)
+        if dropped:
+            log.info("%s: dropped %d rows logged after step %d (logged again)", path, dropped, start_step)
+        self.f = open(path, "a", newline="", encoding="utf-8")
         self.w = csv.DictWriter(self.f, fieldnames=CSV_FIELDS)
-        self.w.writeheader()
-        for r in kept:
-            self.w.writerow({k: r.get(k, "") for k in CSV_FIELDS})
-        self.f.flush()
 
     def row(self, **kw) -> None:
         self.w.writerow({k: kw.get(k, "") for k in CSV_FIELDS})
@@ -91,9 +133,26 @@ class _CsvLog:
         self.f.close()
 
 
-def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict:
-    """Train (or resume) one model; returns the final state dict written to ``last.json``."""
+def _fresh_state() -> dict:
+    return {"best_val": math.inf, "best_step": -1, "epochs_without_improvement": 0, "stopped_early": False}
+
+
+def train(cfg: TrainConfig, resume: bool = False, progress: bool = True, overwrite: bool = False) -> dict:
+    """Train (or resume) one model; returns the final state (what ``last.json`` records, plus ``finished``).
+
+    ``resume``: continue from the newest intact checkpoint in ``cfg.out_dir`` (a folder with none starts
+    afresh in place).  Otherwise ``cfg.out_dir`` must be new or empty, or hold a run that ``overwrite``
+    deletes first (its files only).  Raises :class:`prgflow.errors.PRGFlowError` before touching the
+    folder when anything is wrong.
+    """
+    cfg = checked(cfg)
+    if resume and overwrite:
+        raise ConfigError("resume and overwrite exclude each other: continue the run, or delete it and start over")
     rank, world = _dist_info()
+    is_main = rank == 0
+    # every rank reads the folder before any rank writes (the process group below is a rendezvous)
+    to_clear = [] if resume else check_fresh_folder(cfg.out_dir, overwrite)
+    resuming = resume and has_checkpoint(cfg.out_dir)
     if world > 1 and not dist.is_initialized():
         dist.init_process_group("nccl" if torch.cuda.is_available() else "gloo")
     if cfg.threads:
@@ -104,25 +163,42 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict
     model = create_model(cfg.arch, cfg.size, cfg.warps, in_ch, cfg.inverse_compositional,
                          resolution=cfg.resolution).to(device)
     model.detach_warps = cfg.detach_warps
-    if cfg.init_from and not (resume and read_last(cfg.out_dir)):
-        load_weights(model, cfg.init_from)
+    if cfg.init_from and not resuming:
+        try:
+            load_weights(model, cfg.init_from)
+        except CheckpointError as err:
+            raise CheckpointError(f"init_from: {err}") from None
     opt = torch.optim.Adam(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     total = cfg.total_steps  # the schedule's length
-    end = cfg.end_step  # where this run ends (stop_at_step, else total)
     factor = SCHEDULES.get(cfg.lr_schedule)
     sched = torch.optim.lr_scheduler.LambdaLR(opt, lambda s: factor(s, total, cfg.warmup_steps, cfg.min_lr_ratio))
-    state = {"best_val": math.inf, "best_step": -1, "epochs_without_improvement": 0, "stopped_early": False}
-    step = 0
     average = WeightAverage(model, cfg.ema_decay) if cfg.ema_decay else None
-    if resume and read_last(cfg.out_dir):
-        state.update(load_checkpoint(cfg.out_dir, model, opt, sched, average.model if average else None))
-        step = int(state["step"])
-        log.info("resumed %s at step %d", cfg.out_dir, step)
-    elif resume:
-        log.info("nothing to resume in %s; starting fresh", cfg.out_dir)
-    ddp_model = torch.nn.parallel.DistributedDataParallel(model) if world > 1 else model
     loss_fn = build_loss(cfg)
+    build_source(cfg.source)  # a bad image source is refused now, not at the first batch
+    val = frozen_set(_validation_gamma_name(cfg), cfg.val_pairs, source=cfg.val_source, seed=cfg.seed + 77)
+    with run_lock(cfg.out_dir) if is_main else contextlib.nullcontext():
+        if is_main and not resume:  # again, now that no other trainer can write here
+            to_clear = check_fresh_folder(cfg.out_dir, overwrite)
+        if is_main and to_clear:
+            gone = clear_run(cfg.out_dir)
+            log.warning("%s: deleted the earlier run (%d files: %s) to start over (overwrite)",
+                        cfg.out_dir, len(gone), ", ".join(gone[:4]) + (", ..." if len(gone) > 4 else ""))
+        state, step = _fresh_state(), 0
+        if resuming:
+            state.update(load_checkpoint(cfg.out_dir, model, opt, sched, average.model if average else None))
+            step = int(state["step"])
+            log.info("resumed %s at step %d", cfg.out_dir, step)
+        elif resume:
+            log.info("nothing to resume in %s; starting fresh", cfg.out_dir)
+        return _run(cfg, model, opt, sched, average, loss_fn, val, state, step, device, progress)
+
+
+def _run(cfg: TrainConfig, model, opt, sched, average, loss_fn, val, state: dict, step: int, device, progress: bool) -> dict:
+    """The loop itself, from ``step`` to ``cfg.end_step``: train, log, validate, checkpoint."""
+    rank, world = _dist_info()
     is_main = rank == 0
+    end = cfg.end_step  # where this run ends (stop_at_step, else total)
+    ddp_model = torch.nn.parallel.DistributedDataParallel(model) if world > 1 else model
     os.makedirs(cfg.out_dir, exist_ok=True)
     if is_main:
         spec = model.spec
@@ -130,15 +206,15 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict
             os.path.join(cfg.out_dir, "config.json"),
             {**cfg.to_dict(), "model_name": spec.name, "widths": dataclasses.asdict(spec.widths)},
         )
-    csv_log = _CsvLog(os.path.join(cfg.out_dir, "train_log.csv"), resume, step) if is_main else None
+    csv_log = _CsvLog(os.path.join(cfg.out_dir, "train_log.csv"), step) if is_main else None
     tb = None
-    if is_main and cfg.tensorboard:
-        try:
-            from torch.utils.tensorboard import SummaryWriter
+    if is_main and cfg.tensorboard and not optional.available("tensorboard"):
+        log.warning("%s; training goes on without it (or set tensorboard: false)",
+                    optional.missing_message("tensorboard", "TensorBoard logging"))
+    elif is_main and cfg.tensorboard:
+        from torch.utils.tensorboard import SummaryWriter
 
-            tb = SummaryWriter(os.path.join(cfg.out_dir, "tb"))
-        except ImportError:
-            tb = None
+        tb = SummaryWriter(os.path.join(cfg.out_dir, "tb"))
     stream = StepBatches(
         StreamConfig(
             source=cfg.source, gamma=cfg.gamma_values, da_strength=cfg.da_strength, grey=cfg.grey,
@@ -149,7 +225,6 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict
         stream, batch_size=None, sampler=range(step, end), num_workers=cfg.num_workers,
         persistent_workers=cfg.num_workers > 0, prefetch_factor=4 if cfg.num_workers else None,
     )
-    val = frozen_set(_validation_gamma_name(cfg), cfg.val_pairs, source=cfg.val_source, seed=cfg.seed + 77)
     bar = None
     if progress and is_main:
         from tqdm import tqdm

@@ -10,26 +10,30 @@ from training seeds, and these use a third seed range).
 
 from __future__ import annotations
 
-import json
+import logging
 import os
+import re
 import shutil
 
+from prgflow import optional
 from prgflow.data.frozen import SET_NAMES, frozen_set
-from prgflow.errors import CheckpointError
+from prgflow.errors import CheckpointError, InputError, PRGFlowError
 from prgflow.evaluation.deep import evaluate_model
-from prgflow.io_utils import write_json_atomic
+from prgflow.io_utils import atomic_path, ensure_writable_dir, write_json_atomic
+from prgflow.optional import pyplot
+from prgflow.training.checkpoint import load_weights, read_json_mapping, read_model_config
 from prgflow.training.lineage import chained_log, read_log, stage_folders, warm_start_steps, write_log
 from prgflow.training.loop import CSV_FIELDS
 
 GENERALISATION_SOURCE = "procedural-val"
+MODEL_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]*$")
+
+log = logging.getLogger(__name__)
 
 
 def plot_training_curve(csv_path: str, png_path: str, title: str) -> None:
     """Loss and validation error against step; a chained log (with ``stage``) marks where each stage starts."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot("the training-curve plot")
 
     steps, losses, vsteps, ves, vet, starts = [], [], [], [], [], []
     rows = read_log(csv_path)
@@ -71,45 +75,88 @@ def _published_log_behind(run_dir: str, package_root: str, docs_root: str) -> li
     folders = stage_folders(run_dir)
     if not folders:
         return None
-    with open(os.path.join(folders[0], "config.json"), encoding="utf-8") as f:
-        init_from = json.load(f).get("init_from", "")
-    if not init_from:
+    init_from = read_json_mapping(os.path.join(folders[0], "config.json"), "run config").get("init_from", "")
+    if not init_from or not isinstance(init_from, str):
         return None
     shipped = os.path.dirname(os.path.abspath(init_from))
     if os.path.dirname(shipped) != os.path.abspath(package_root):
         return None
-    log = os.path.join(docs_root, os.path.basename(shipped), "train_log.csv")
-    return read_log(log) if os.path.isfile(log) else None
+    log_path = os.path.join(docs_root, os.path.basename(shipped), "train_log.csv")
+    return read_log(log_path) if os.path.isfile(log_path) else None
 
 
-def publish(run_dir: str, name: str, package_root: str, docs_root: str, n: int = 1000) -> list[dict]:
-    from prgflow.estimator import Estimator
+def check_model_name(name: str) -> str:
+    """A shipped model's name: one folder name (letters, digits, ``.``, ``_``, ``-``), e.g. ``resnet4-t2s2-large``."""
+    if not MODEL_NAME.match(name or "") or name in (".", ".."):
+        raise InputError(f"model name {name!r} is not a plain name; use letters, digits, '.', '_' and '-', "
+                         "e.g. resnet4-t2s2-large")
+    return name
 
+
+def _read_run(run_dir: str) -> tuple[str, dict, dict]:
+    """``(best weights, config.json, last.json)`` of a finished run; :class:`CheckpointError` naming what is wrong."""
+    if not os.path.isdir(run_dir):
+        what = "is a file, not a run folder" if os.path.exists(run_dir) else "not found"
+        raise CheckpointError(f"run folder {run_dir} {what}; give the out_dir of a training run")
     weights = os.path.join(run_dir, "best.safetensors")
     if not os.path.isfile(weights):
         raise CheckpointError(f"{run_dir} has no best.safetensors; train first")
-    est = Estimator.from_pretrained(run_dir)
-    sets = [frozen_set(s, n) for s in SET_NAMES]
-    rows = evaluate_model(est.model, sets, est.grey, name=name)
-    gen = [frozen_set(s, n, source=GENERALISATION_SOURCE, seed=4242) for s in ("gamma1-clean", "gamma2-clean")]
-    rows += evaluate_model(est.model, gen, est.grey, name=name)
-    with open(os.path.join(run_dir, "config.json"), encoding="utf-8") as f:
-        cfg = json.load(f)
-    with open(os.path.join(run_dir, "last.json"), encoding="utf-8") as f:
-        last = json.load(f)
+    cfg = read_model_config(os.path.join(run_dir, "config.json"))
+    last = read_json_mapping(os.path.join(run_dir, "last.json"), "checkpoint record", ("step",))
+    if not isinstance(last["step"], int) or isinstance(last["step"], bool) or last["step"] < 0:
+        raise CheckpointError(f"checkpoint record {os.path.join(run_dir, 'last.json')} has no valid step "
+                              f"({last['step']!r}); restore it or re-train")
+    return weights, cfg, last
+
+
+def _load_model(weights: str, cfg: dict, config_path: str):
+    from prgflow.estimator import spec_from_config
+    from prgflow.models import create_model_from_spec
+
+    try:
+        spec = spec_from_config(cfg)
+        model = create_model_from_spec(spec)
+    except (TypeError, ValueError, KeyError, PRGFlowError) as err:
+        raise CheckpointError(f"model config {config_path} does not describe a network ({err}); restore it or re-train") from None
+    load_weights(model, weights)
+    return model.eval(), spec.in_channels == 1
+
+
+def publish(run_dir: str, name: str, package_root: str, docs_root: str, n: int = 1000) -> list[dict]:
+    """Evaluate the best weights of ``run_dir`` and write them as shipped model ``name``; returns the eval rows.
+
+    Everything is checked (the run's files, the name, ``n``, the output folders) before the evaluation.
+    """
+    check_model_name(name)
+    if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+        raise InputError(f"--n {n!r}: the evaluation needs a positive number of pairs per set, e.g. 1000")
+    weights, cfg, last = _read_run(run_dir)
+    pkg = os.path.join(package_root, name)
+    doc = os.path.join(docs_root, name)
+    ensure_writable_dir(pkg, "--package-root")
+    ensure_writable_dir(doc, "--docs-root")
+    model, grey = _load_model(weights, cfg, os.path.join(run_dir, "config.json"))
     cfg["trained_steps"] = last["step"]
     cfg["best_step"] = last.get("best_step")
     cfg["warm_start_steps"] = warm_start_steps(cfg.get("init_from", ""))
     # the whole lineage's log on one step axis: every recipe stage behind this run and, for a
     # continuation of a shipped model, that model's published log first (read before NAME is overwritten)
     lineage_log = chained_log(run_dir, _published_log_behind(run_dir, package_root, docs_root))
-    pkg = os.path.join(package_root, name)
-    doc = os.path.join(docs_root, name)
+    plot = optional.available("matplotlib")
+    if not plot:
+        log.warning("%s; publishing without it", optional.missing_message("matplotlib", "the training-curve plot"))
+    sets = [frozen_set(s, n) for s in SET_NAMES]
+    rows = evaluate_model(model, sets, grey, name=name)
+    gen = [frozen_set(s, n, source=GENERALISATION_SOURCE, seed=4242) for s in ("gamma1-clean", "gamma2-clean")]
+    rows += evaluate_model(model, gen, grey, name=name)
     for d in (pkg, doc):
         os.makedirs(d, exist_ok=True)
         write_json_atomic(os.path.join(d, "config.json"), cfg)
         write_json_atomic(os.path.join(d, "eval.json"), rows)
-    shutil.copyfile(weights, os.path.join(pkg, "model.safetensors"))
+    with atomic_path(os.path.join(pkg, "model.safetensors")) as tmp:
+        shutil.copyfile(weights, tmp)
     write_log(lineage_log, os.path.join(doc, "train_log.csv"), CSV_FIELDS)
-    plot_training_curve(os.path.join(doc, "train_log.csv"), os.path.join(doc, "training_curve.png"), name)
+    if plot:
+        with atomic_path(os.path.join(doc, "training_curve.png")) as tmp:
+            plot_training_curve(os.path.join(doc, "train_log.csv"), tmp, name)
     return rows

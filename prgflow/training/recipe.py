@@ -23,7 +23,7 @@ from __future__ import annotations
 import os
 from typing import Callable
 
-from prgflow.errors import ConfigError
+from prgflow.errors import CheckpointError, ConfigError
 from prgflow.training.checkpoint import read_last
 from prgflow.training.config import TrainConfig, config_from_dict, read_yaml_mapping
 
@@ -40,6 +40,8 @@ def stage_dir(base_out_dir: str, k: int) -> str:
 
 def recipe_from_dict(d: dict, overrides: dict | None = None) -> list[TrainConfig]:
     """The stages' configs, in order (stage 1 first)."""
+    if not isinstance(d, dict):
+        raise ConfigError(f"a recipe must be a mapping of options, not {type(d).__name__}")
     d = dict(d)
     stages = d.pop("stages", None) or []
     if not isinstance(stages, list) or not all(isinstance(s, dict) for s in stages):
@@ -62,16 +64,24 @@ def recipe_from_dict(d: dict, overrides: dict | None = None) -> list[TrainConfig
 
 
 def load_recipe(path: str, overrides: dict | None = None) -> list[TrainConfig]:
-    """A YAML config's stages (a config without ``stages`` is a one-stage recipe)."""
-    return recipe_from_dict(read_yaml_mapping(path), overrides)
+    """A YAML config's stages (a config without ``stages`` is a one-stage recipe); a bad value is a
+    :class:`ConfigError` naming the file, the key and the value."""
+    d = read_yaml_mapping(path)
+    try:
+        return recipe_from_dict(d, overrides)
+    except ConfigError as err:
+        raise ConfigError(f"{path}: {err}") from None
 
 
 def finished_step(cfg: TrainConfig) -> int | None:
     """The last step of a run of ``cfg`` in ``cfg.out_dir`` that reached its end (or stopped early), else None."""
-    last = read_last(cfg.out_dir)
-    if last is None:
+    try:
+        last = read_last(cfg.out_dir)
+    except CheckpointError:  # damaged: not finished; resuming falls back to an intact checkpoint
         return None
-    step = int(last.get("step", 0))
+    step = last.get("step") if last is not None else None
+    if not isinstance(step, int) or isinstance(step, bool):
+        return None
     return step if step >= cfg.end_step or last.get("stopped_early") else None
 
 
@@ -86,10 +96,12 @@ def run_recipe(
     resume: bool = False,
     progress: bool = True,
     report: Callable[[int, TrainConfig, dict | None], None] | None = None,
+    overwrite: bool = False,
 ) -> list[dict]:
     """Train the stages in order; returns the state of each stage that ran (or was skipped: ``None``).
 
     Stops after a stage that did not finish (a time budget): the rest need its best weights.
+    ``overwrite``: each stage deletes an earlier run in its folder first (``train(..., overwrite=True)``).
     """
     states: list[dict] = []
     for k, cfg in enumerate(cfgs, start=1):
@@ -99,7 +111,7 @@ def run_recipe(
             if report:
                 report(k, cfg, None)
             continue
-        state = train_fn(cfg, resume=resume, progress=progress)
+        state = train_fn(cfg, resume=resume, progress=progress, overwrite=overwrite)
         states.append(state)
         if report:
             report(k, cfg, state)

@@ -5,14 +5,12 @@ from __future__ import annotations
 import numpy as np
 
 from prgflow.io_utils import atomic_path
+from prgflow.optional import pyplot
 
 
 def plot_trajectory(path: str, t: np.ndarray, est_aligned: np.ndarray, gt: np.ndarray, title: str) -> None:
     """Save a figure: top view (x-y) and x, y, z against time. Positions in metres, world frame of ``gt``."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot("the trajectory plot")
 
     fig = plt.figure(figsize=(11, 5.5))
     ax = fig.add_subplot(1, 2, 1)
