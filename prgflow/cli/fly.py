@@ -178,5 +178,5 @@ def run(args: argparse.Namespace) -> int:
     for r in rows:
         if r["sensor_issues"]:
             print(f"{r['trajectory']} {r['estimator']}: damaged log repaired as asked: {issues_line(r['sensor_issues'])}")
-    print(f"TUM files and plots in {args.out} (check with: evo_ape tum <traj>-gt.txt <traj>-est.txt)")
+    print(f"TUM files{' and plots' if plot else ''} in {args.out} (check with: evo_ape tum <traj>-gt.txt <traj>-est.txt)")
     return 0
