@@ -23,8 +23,12 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from prgflow.data.pairs import PATCH_SIZE
 from prgflow.errors import CheckpointError, InputError
+# the one patch rule lives in prgflow.estimators.patches; PATCH_RULE and as_patch_batch stay importable from here
+from prgflow.estimators.patches import PATCH_RULE, as_patch_batch, match_channels  # noqa: F401
+from prgflow.estimators.patches import check_pair as _checked_pair
+from prgflow.estimators.patches import grey_uint8 as _grey_uint8
+from prgflow.estimators.patches import patch_values as _patch_values  # noqa: F401
 from prgflow.metrics import TRUE_TRANS_PX
 from prgflow.models import ModelSpec, create_model_from_spec
 from prgflow.models.budget import Widths
@@ -98,61 +102,6 @@ def _resolve(name_or_path: str) -> tuple[str, dict, str]:
         return name_or_path, _read_config(cfg_path), os.path.basename(name_or_path)
     known = ", ".join(p["name"] for p in Estimator.list_pretrained()) or "none installed"
     raise CheckpointError(f"no pretrained model or path {name_or_path!r}; shipped models: {known}")
-
-
-PATCH_RULE = (
-    "patches are [..., 128, 128] (grey) or [..., 128, 128, 1|3] (grey / RGB) NumPy arrays of uint8 (0..255), "
-    "uint16 (0..65535) or float (0..1)"
-)
-
-
-def _patch_values(a: np.ndarray, what: str) -> np.ndarray:
-    """The one value rule: uint8 / 255, uint16 / 65535, float as is but only inside [0, 1]; -> float32."""
-    if a.dtype == np.uint8:
-        return a.astype(np.float32) / 255.0
-    if a.dtype == np.uint16:
-        return a.astype(np.float32) / 65535.0
-    if a.dtype.kind != "f":
-        raise InputError(f"{what} has dtype {a.dtype}; {PATCH_RULE} (convert with .astype(np.uint8) for 0..255 data)")
-    finite = np.isfinite(a)
-    if not finite.all():
-        raise InputError(f"{what} contains {int((~finite).sum())} NaN or infinite values; give finite values in [0, 1]")
-    lo, hi = float(a.min()), float(a.max())
-    if lo < -1e-6 or hi > 1.0 + 1e-6:
-        raise InputError(
-            f"{what} holds float values in [{lo:.4g}, {hi:.4g}], outside [0, 1]; float patches must lie in [0, 1] "
-            "(divide 0..255 data by 255, or pass uint8; shift zero-centred data by +0.5)"
-        )
-    return np.clip(a, 0.0, 1.0).astype(np.float32)
-
-
-def as_patch_batch(p: np.ndarray, what: str) -> np.ndarray:
-    """Validate patches by the one rule of this API and return them as float32 in [0, 1], channels last.
-
-    Accepted (``PATCH_RULE``): ``[..., 128, 128]`` (grey) or
-    ``[..., 128, 128, C]`` with ``C`` in (1, 3) (grey / RGB), any number of
-    leading batch axes (at least one patch); dtype uint8 (0..255, divided by
-    255), uint16 (0..65535, divided by 65535) or float (values in [0, 1],
-    finite).  Anything else (other integer types, bool, complex, objects,
-    float outside [0, 1], NaN / inf, an empty batch) is an :class:`InputError`
-    naming ``what``.  Returns ``[..., 128, 128, C]``.
-    """
-    if isinstance(p, (str, bytes)) or p is None:
-        raise InputError(f"{what} must be a NumPy array of patches, got {type(p).__name__}; {PATCH_RULE}")
-    try:
-        a = np.asarray(p)
-    except (ValueError, TypeError) as err:  # ragged lists
-        raise InputError(f"{what} cannot be read as an array ({err}); {PATCH_RULE}") from None
-    if a.ndim >= 2 and a.shape[-2:] == (PATCH_SIZE, PATCH_SIZE):
-        a = a[..., None]
-    if a.ndim < 3 or a.shape[-3:-1] != (PATCH_SIZE, PATCH_SIZE) or a.shape[-1] not in (1, 3):
-        raise InputError(
-            f"{what} has shape {a.shape}; {PATCH_RULE}. For image files of any size use "
-            "prgflow.estimation_images.estimate_images (or `prgflow estimate`), which cuts the patches"
-        )
-    if a.size == 0:
-        raise InputError(f"{what} holds no patches (shape {a.shape}); give at least one 128 x 128 patch")
-    return _patch_values(a, what)
 
 
 def resolve_device(device: "str | torch.device | None") -> torch.device:
@@ -284,11 +233,7 @@ class Estimator:
         return h, confidence_from_zncc(zncc, cal, certifiability_batch(g1, g2, h, cal))
 
     def _match_channels(self, x: np.ndarray) -> np.ndarray:
-        if self.grey and x.shape[-1] == 3:  # ITU-R 601 luma, as in training
-            return (x @ np.array([0.299, 0.587, 0.114], np.float32))[..., None]
-        if not self.grey and x.shape[-1] == 1:
-            return np.repeat(x, 3, axis=-1)
-        return x
+        return match_channels(x, self.grey)  # ITU-R 601 luma, as in training
 
     @staticmethod
     def to_pixels(h: np.ndarray, patch_scale: float = 1.0) -> np.ndarray:
@@ -299,22 +244,3 @@ class Estimator:
         """
         h = np.asarray(h, dtype=np.float64)
         return np.concatenate([h[..., :1], h[..., 1:3] * TRUE_TRANS_PX * patch_scale], axis=-1)
-
-
-def _checked_pair(p1: np.ndarray, p2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Both patch arguments through :func:`as_patch_batch`, with the same batch shape and channel count."""
-    a, b = as_patch_batch(p1, "p1"), as_patch_batch(p2, "p2")
-    if a.shape != b.shape:
-        raise InputError(
-            f"p1 {np.shape(p1)} and p2 {np.shape(p2)} must have the same shape (same batch, same channels); "
-            "p1[k] is paired with p2[k]"
-        )
-    return a, b
-
-
-def _grey_uint8(x: np.ndarray) -> np.ndarray:
-    """``[N, 128, 128, C]`` float in [0, 1] -> ``[N, 128, 128]`` uint8 grey (ITU-R 601 luma for RGB, as OpenCV)."""
-    from prgflow.baselines.base import as_grey_patch
-
-    u8 = np.round(x * 255.0).astype(np.uint8)  # uint8 input comes back exactly
-    return np.stack([as_grey_patch(p) for p in u8])

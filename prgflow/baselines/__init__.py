@@ -38,21 +38,21 @@ TABLE_ORDER: tuple[str, ...] = ("identity", "fft", "surf", "orb", "fast", "brisk
 def get_baseline(name: str) -> Baseline:
     """A new instance of baseline ``name`` (see :func:`list_baselines`).
 
-    Besides the registry's names: ``NAME+lk`` is ``NAME`` (a baseline or a
-    pretrained network) refined by Lucas-Kanade
-    (:class:`prgflow.refinement.hybrid.RefinedBaseline`), and a pretrained
-    network's name runs that network one pair at a time, so deep and classical
-    rows share one table.
+    Any other estimator name (:func:`prgflow.estimators.create_estimator`: a
+    pretrained network, ``NAME+lk`` = ``NAME`` refined by Lucas-Kanade,
+    ``px4flow``, ...) runs one pair at a time behind this interface
+    (:class:`prgflow.estimators.classical.PairBaseline`), so deep and
+    classical rows share one table.
     """
     if name in BASELINES:
         return BASELINES.get(name)()
-    from prgflow.refinement.hybrid import REFINE_SUFFIX, NetworkBaseline, RefinedBaseline, is_network_name
+    from prgflow.estimators.classical import PairBaseline
+    from prgflow.estimators.registry import UnknownEstimatorError, create_estimator
 
-    if name.endswith(REFINE_SUFFIX):
-        return RefinedBaseline(name[: -len(REFINE_SUFFIX)])
-    if is_network_name(name):
-        return NetworkBaseline(name)
-    return BASELINES.get(name)()  # raises the registry's error listing the names
+    try:
+        return PairBaseline(create_estimator(name))
+    except UnknownEstimatorError as err:
+        raise UnknownEstimatorError(str(err).replace("unknown estimator", "unknown classical baseline or estimator", 1)) from None
 
 
 def list_baselines(pattern: str = "*") -> list[str]:

@@ -10,8 +10,9 @@ from prgflow.data.frozen import ALL_SET_NAMES, DEFAULT_N, SET_NAMES
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("eval", help="evaluate a network (or a classical baseline) on the frozen test sets")
-    p.add_argument("model", help="shipped model name, run folder or .safetensors; NAME+lk refined; or a classical "
-                                 "baseline (fft, surf, orb, fast, brisk, harris, ecc)")
+    p.add_argument("model", help="shipped model name, run folder or .safetensors; NAME+lk refined; NET@RUNTIME "
+                                 "exported (e.g. resnet4-t2s2-large@ort-int8); or a classical baseline (fft, surf, "
+                                 "orb, fast, brisk, harris, ecc, px4flow); grammar: prgflow.estimators.registry")
     p.add_argument("--n", type=positive_int, default=DEFAULT_N, help=f"pairs per set (default {DEFAULT_N})")
     p.add_argument("--source", default="embedded:test", help="image source of the test pairs")
     p.add_argument("--sets", nargs="+", default=list(SET_NAMES), choices=ALL_SET_NAMES,

@@ -1,13 +1,16 @@
-"""Turn a MODEL argument into a network: pretrained name, checkpoint path, or ``ARCH:SIZE:WARPS``.
+"""Turn a MODEL argument into a network: shipped weights, a checkpoint path, or an untrained architecture.
 
-A shipped model's name (``resnet4-t2s2-large``) loads its trained weights, even
-though an architecture of the same name is registered.  ``ARCH:SIZE:WARPS``
-(e.g. ``resnet:small:Tx2,Sx2``; ``ARCH:SIZE:WARPS:half`` for the 64 px variant)
-and architecture names that no shipped model has (``squeezenet4-t2s2-small``,
-``vanilla1-ps1-small-half``) give *random* weights: fine for
-speed, meaningless for accuracy.  Their zero-initialised last layers (IC-STN identity start) are
-re-drawn from a seeded normal so that the warps between blocks are not the
-identity, which keeps parity checks and quantisation ranges honest.
+Names resolve through :func:`prgflow.estimators.create_estimator` (the grammar
+is in :mod:`prgflow.estimators.registry`): a shipped model's plain name
+(``resnet4-t2s2-large``) is always its trained weights; ``arch:NAME`` or
+``ARCH:SIZE:WARPS[:half]`` (e.g. ``resnet:small:Tx2,Sx2``; ``:half`` for the
+64 px variant) give *random* weights: fine for speed, meaningless for
+accuracy.  The deploy commands keep one old spelling: a plain architecture
+name that no shipped model has (``vanilla1-ps1-small-half``) means
+``arch:NAME``.  Random networks have their zero-initialised last layers
+(IC-STN identity start) re-drawn from a seeded normal so that the warps
+between blocks are not the identity, which keeps parity checks and
+quantisation ranges honest.
 """
 
 from __future__ import annotations
@@ -52,41 +55,29 @@ def random_model(arch: str, size: str, warps: str, seed: int = 0, resolution: in
 
 
 def load_model(spec: str, seed: int = 0) -> LoadedModel:
-    """Resolve ``spec`` (see module docstring)."""
-    from prgflow.models import spec_from_name
+    """Resolve ``spec`` (see module docstring) to the network the deploy commands export and time."""
+    from prgflow.estimators.network import loaded_model
+    from prgflow.estimators.registry import ARCH_PREFIX, create_estimator
 
-    if not os.path.exists(spec) and spec.count(":") in (2, 3):
-        arch, size, warps, *res = spec.split(":")
-        if res and res[0] != "half":
-            raise ConfigError(f"{spec!r}: the fourth field can only be 'half' (the 64 px variant)")
-        return random_model(arch, size, warps, seed, resolution=64 if res else 128)
-    if not os.path.exists(spec) and not _is_shipped(spec) and _is_architecture(spec):
-        s = spec_from_name(spec)
-        return random_model(s.arch, s.size, s.warps, seed, resolution=s.resolution)
-    from prgflow.estimator import Estimator
-
+    name = spec
+    if not os.path.exists(spec) and ":" not in spec and not _is_shipped(spec) and _is_architecture(spec):
+        name = ARCH_PREFIX + spec  # the old plain spelling of an untrained architecture
     try:
-        est = Estimator.from_pretrained(spec)
+        est = create_estimator(name, seed=seed)
     except PRGFlowError:
         raise
     except Exception as err:  # a foreign loader's failure, reported in our terms
         raise ConfigError(f"cannot load model {spec!r}: {err}") from None
-    model = getattr(est, "model", None)
-    if not isinstance(model, nn.Module):
-        raise DeployError(f"the estimator for {spec!r} exposes no torch model (.model) to export")
-    model.eval()
-    name = getattr(est, "name", None) or os.path.splitext(os.path.basename(spec))[0]
-    gamma = getattr(est, "meta", {}).get("gamma") or "gamma1"  # a name, or three numbers (TrainConfig.gamma)
-    return LoadedModel(model, str(name), int(getattr(model, "in_channels", 1)), pretrained=True, gamma=gamma)
+    if est.card.kind != "network":
+        raise DeployError(f"{spec!r} is a {est.card.kind} estimator, not a network; export and the runtimes take a "
+                          "shipped model name, a run folder, a .safetensors file or arch:ARCHITECTURE")
+    return loaded_model(est)
 
 
 def _is_architecture(name: str) -> bool:
-    from prgflow.models import spec_from_name
+    from prgflow.estimators.registry import is_architecture_name
 
-    try:
-        return spec_from_name(name).name == name  # exact round trip: a typo'd suffix is not an architecture
-    except ConfigError:
-        return False
+    return is_architecture_name(name)
 
 
 def _is_shipped(name: str) -> bool:

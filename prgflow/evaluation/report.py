@@ -11,22 +11,37 @@ from prgflow.evaluation.deep import evaluate_model
 def evaluate_named_model(
     model: str, sets=SET_NAMES, n: int = DEFAULT_N, source: str = "embedded:test", per_image: bool = False
 ) -> list[dict]:
-    """Rows per frozen set (and, with ``per_image``, per source image of each set: rows with an ``image`` key);
-    ``NAME+lk`` evaluates the network refined by Lucas-Kanade (:mod:`prgflow.refinement`); a classical
-    baseline's name (:mod:`prgflow.baselines`) evaluates that baseline."""
-    from prgflow.baselines import BASELINES
-    from prgflow.estimator import Estimator
-    from prgflow.refinement.hybrid import REFINE_SUFFIX
+    """Rows per frozen set (and, with ``per_image``, per source image of each set: rows with an ``image`` key)
+    for any estimator name of :func:`prgflow.estimators.create_estimator`: a network evaluates in batches,
+    ``NAME+lk`` refined by Lucas-Kanade (:mod:`prgflow.refinement`) as :func:`evaluate_refined`, a classical
+    baseline (:mod:`prgflow.baselines`) as :func:`evaluate_baseline`, ``NET@RUNTIME`` through its runner."""
+    from prgflow.estimators.registry import create_estimator
 
-    if model in BASELINES:
+    est = create_estimator(model)
+    kind = est.card.kind
+    if kind == "classical":
         return evaluate_baseline(model, sets, n, source, per_image)
-    if model.endswith(REFINE_SUFFIX):
-        return evaluate_refined(model[: -len(REFINE_SUFFIX)], sets, n, source, per_image)
-    est = Estimator.from_pretrained(model)
+    if kind == "refined":
+        return _evaluate_refined_estimator(est.inner, sets, n, source, per_image)
     frozen = [frozen_set(s, n, source) for s in sets]
-    rows = evaluate_model(est.model, frozen, est.grey, name=est.name, per_image=per_image)
+    if kind == "runtime":
+        return _evaluate_pair_estimator(est, frozen, per_image)
+    net = est.inner  # prgflow.estimator.Estimator
+    rows = evaluate_model(net.model, frozen, net.grey, name=net.name, per_image=per_image)
     for r in rows:
-        r.update(arch=est.spec.arch, size=est.spec.size, warps=est.spec.warps)
+        r.update(arch=net.spec.arch, size=net.spec.size, warps=net.spec.warps)
+    return rows
+
+
+def _evaluate_pair_estimator(est, frozen: list, per_image: bool, batch: int = 64) -> list[dict]:
+    """Any :class:`~prgflow.estimators.PairEstimator` on the frozen sets, in batches of ``batch`` pairs."""
+    from prgflow.evaluation.per_image import set_rows
+
+    rows = []
+    for fs in frozen:
+        p1, p2 = fs.inputs(est.card.grey)
+        pred = np.concatenate([est.estimate(p1[lo : lo + batch], p2[lo : lo + batch]) for lo in range(0, len(fs), batch)])
+        rows.extend(set_rows(est.name, fs, pred, per_image))
     return rows
 
 
@@ -50,14 +65,18 @@ def evaluate_refined(
     inner: str, sets=SET_NAMES, n: int = DEFAULT_N, source: str = "embedded:test", per_image: bool = False
 ) -> list[dict]:
     """The refined estimator on the frozen sets; rows add ms per pair and which start won how often."""
+    from prgflow.estimators.registry import REFINE_SUFFIX, create_estimator
+
+    return _evaluate_refined_estimator(create_estimator(inner + REFINE_SUFFIX).inner, sets, n, source, per_image)
+
+
+def _evaluate_refined_estimator(refined, sets, n: int, source: str, per_image: bool) -> list[dict]:
+    """``refined`` a :class:`prgflow.refinement.RefinedEstimator`, 64 pairs per call."""
     import time
 
     from prgflow.evaluation.per_image import set_rows
-    from prgflow.refinement.hybrid import REFINE_SUFFIX, RefinedEstimator, resolve_inner
     from tqdm import tqdm
 
-    est, batched, _what = resolve_inner(inner)
-    refined = RefinedEstimator(est, inner + REFINE_SUFFIX, batched)
     rows = []
     for name in sets:
         fs = frozen_set(name, n, source)

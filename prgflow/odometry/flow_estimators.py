@@ -4,27 +4,21 @@ network, any classical baseline, the PX4Flow block matcher, the ground-truth ora
 Convention: an estimator gets :class:`PatchPair` objects (two patches cut by
 :mod:`prgflow.odometry.derotate`, plus where they came from) and returns
 ``[N, 3]`` label warps ``h = [s, tx, ty]`` (``x2 = (1 + s) x1 + 150 t`` patch
-px about the patch centre; NaN rows = no estimate).  Names resolve in this
-order: the registry below (``px4flow``, ``oracle``), a classical baseline
-(:func:`prgflow.baselines.get_baseline`), a pretrained network
-(``Estimator.from_pretrained``); ``NAME+lk`` is any of the last two refined by
-Lucas-Kanade (:mod:`prgflow.refinement.hybrid`).
+px about the patch centre; NaN rows = no estimate).  Names resolve
+through :func:`prgflow.estimators.create_estimator` (``px4flow``, ``oracle``, a
+classical baseline, a pretrained network, ``NAME+lk`` refined by Lucas-Kanade,
+``NET@RUNTIME``; the grammar is in :mod:`prgflow.estimators.registry`).
 """
 
 from __future__ import annotations
-
-import os
 
 from dataclasses import dataclass
 from typing import Callable, Protocol
 
 import numpy as np
 
-from prgflow.errors import RegistryError
 from prgflow.flightlog import FlightLog
 from prgflow.odometry.derotate import PatchGeometry
-from prgflow.odometry.px4flow import PX4FlowMatcher
-from prgflow.refinement.hybrid import REFINE_SUFFIX
 from prgflow.registry import Registry
 
 # the shipped ResNet4 large network, its estimates refined by Lucas-Kanade (prgflow.refinement):
@@ -68,15 +62,9 @@ class PatchEstimator:
         return np.stack([np.asarray(self.inner.estimate(p.p1, p.p2), float).reshape(3) for p in pairs])
 
 
-def _oracle(log: FlightLog) -> FlowEstimator:
-    from prgflow.odometry.oracle import GroundTruthOracle
-
-    return GroundTruthOracle(log)
-
-
 FLOW_ESTIMATORS: Registry[Callable[[FlightLog], FlowEstimator]] = Registry("flow estimator")
-FLOW_ESTIMATORS.add("px4flow", lambda log: PatchEstimator(PX4FlowMatcher(), "px4flow", batched=False, estimates_zoom=False))
-FLOW_ESTIMATORS.add("oracle", _oracle)
+FLOW_ESTIMATORS.add("px4flow", lambda log: build_flow_estimator("px4flow", log))
+FLOW_ESTIMATORS.add("oracle", lambda log: build_flow_estimator("oracle", log))
 
 
 def _baseline_names() -> list[str]:
@@ -86,9 +74,9 @@ def _baseline_names() -> list[str]:
 
 
 def _pretrained_names() -> list[str]:
-    from prgflow.estimator import Estimator
+    from prgflow.estimators.registry import list_estimators
 
-    return [m["name"] if isinstance(m, dict) else str(m) for m in Estimator.list_pretrained()]
+    return list_estimators(kind="network")
 
 
 def available_estimators() -> dict[str, list[str]]:
@@ -96,23 +84,17 @@ def available_estimators() -> dict[str, list[str]]:
 
 
 def build_flow_estimator(name: str, log: FlightLog | None = None) -> FlowEstimator:
-    """The estimator called ``name``; the error lists every available name."""
-    if name in FLOW_ESTIMATORS:
-        return FLOW_ESTIMATORS.get(name)(log)
-    if name.endswith(REFINE_SUFFIX):  # any baseline or network, refined by Lucas-Kanade (prgflow.refinement)
-        from prgflow.refinement.hybrid import RefinedEstimator, resolve_inner
+    """The estimator called ``name`` (:func:`prgflow.estimators.create_estimator`); the error lists the names.
 
-        inner_name = name[: -len(REFINE_SUFFIX)]
-        inner, batched, _ = resolve_inner(inner_name)
-        return PatchEstimator(RefinedEstimator(inner, name, batched), name, batched=True)
-    if name in _baseline_names():
-        from prgflow.baselines import get_baseline
+    The wrapped implementation runs as before: classical methods one pair per
+    call, networks and ``NAME+lk`` on the batch of pairs, the oracle on the
+    :class:`PatchPair` objects themselves (it needs ``log``).
+    """
+    from prgflow.estimators.registry import create_estimator
 
-        return PatchEstimator(get_baseline(name), name, batched=False)
-    if name in _pretrained_names() or name.endswith(".safetensors") or os.path.isdir(name):
-        from prgflow.estimator import Estimator
-
-        return PatchEstimator(Estimator.from_pretrained(name), name, batched=True)
-    avail = available_estimators()
-    listing = "; ".join(f"{k}: {', '.join(v) if v else '(none installed)'}" for k, v in avail.items())
-    raise RegistryError(f"no flow estimator {name!r} is installed; available -> {listing}")
+    est = create_estimator(name, log=log)
+    kind = est.card.kind
+    if kind == "oracle":
+        return est.inner  # GroundTruthOracle: estimate_pairs on PatchPairs
+    inner = est if kind == "runtime" else est.inner
+    return PatchEstimator(inner, name, batched=est.batched_inner, estimates_zoom=est.card.estimates_zoom)

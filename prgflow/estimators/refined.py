@@ -1,0 +1,64 @@
+"""Any pair estimator refined by Lucas-Kanade (``NAME+lk``) as a :class:`PairEstimator`.
+
+Wraps :class:`prgflow.refinement.hybrid.RefinedEstimator` unchanged: the
+inner estimator gives the start, inverse-compositional Lucas-Kanade polishes
+it, restarts (Fourier-Mellin, the identity, zooms) rescue a wrong basin.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from prgflow.estimators.patches import flat_pair, grey_uint8
+from prgflow.estimators.protocol import EstimatorCard
+
+
+class RefinedPairEstimator:
+    """``estimate`` = the refined labels; ``estimate_with_score`` = ``(h, calibrated confidence)``."""
+
+    batched_inner = True
+
+    def __init__(self, inner_estimator, card: EstimatorCard, config=None) -> None:
+        from prgflow.refinement.hybrid import HybridConfig, RefinedEstimator
+
+        self.base = inner_estimator  # the PairEstimator that gives the start
+        self.card = card
+        self.name = card.name
+        # classical baselines and networks go in as themselves (one pair / batches), anything else as its adapter
+        if inner_estimator.card.kind in ("classical", "network"):
+            obj, batched = inner_estimator.inner, inner_estimator.batched_inner
+        else:
+            obj, batched = inner_estimator, True
+        self.inner = RefinedEstimator(obj, card.name, batched, config or HybridConfig())
+
+    def estimate_with_zncc(self, p1: np.ndarray, p2: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``(h [N, 3], zncc [N], g1, g2)``: the refined labels, the ZNCC of the aligned patches, the grey patches."""
+        a, b = flat_pair(p1, p2)
+        g1, g2 = grey_uint8(a), grey_uint8(b)
+        res = self.inner.estimate_with_score(g1, g2)
+        return res.h, res.zncc, g1, g2
+
+    def estimate_with_score(self, p1: np.ndarray, p2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(h [N, 3], confidence [N])``: the calibrated confidence of :mod:`prgflow.refinement.confidence`
+        (ZNCC -> P(good), times the pair's certifiability: a textureless pair is never trusted)."""
+        from prgflow.refinement import load_calibration
+        from prgflow.refinement.confidence import certifiability_batch, confidence_from_zncc
+
+        h, zncc, g1, g2 = self.estimate_with_zncc(p1, p2)
+        cal = load_calibration()
+        return h, confidence_from_zncc(zncc, cal, certifiability_batch(g1, g2, h, cal))
+
+    def estimate(self, p1: np.ndarray, p2: np.ndarray) -> np.ndarray:
+        return self.estimate_with_zncc(p1, p2)[0]
+
+    def __repr__(self) -> str:
+        return f"RefinedPairEstimator({self.name!r})"
+
+
+def refined_card(name: str, inner: EstimatorCard, config) -> EstimatorCard:
+    lk = config.lk
+    what = (f"{inner.description}; refined by inverse-compositional Lucas-Kanade on the pseudo-similarity "
+            f"(pyramid of {lk.levels}, Huber weights, gain/bias projected out); restarts from "
+            f"{', '.join(config.restarts)} below ZNCC {config.accept_zncc}")
+    return EstimatorCard(name, "refined", what, parts=(*inner.parts, "lucas-kanade"), resolution=128, grey=True,
+                         trained=inner.trained, blank=inner.blank, requires=inner.requires)
