@@ -15,7 +15,7 @@ import argparse
 import importlib
 import platform
 
-from prgflow.cli.options import check_names, check_outputs, name_list, positive_float, positive_int
+from prgflow.cli.options import check_names, check_outputs, name_list, nonneg_int, positive_float, positive_int
 from prgflow.errors import InputError
 
 SUB_BENCHMARKS: dict[str, str] = {
@@ -69,7 +69,7 @@ def add_classical(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--methods", default="", help="comma-separated baselines (default: all; see prgflow.baselines)")
     p.add_argument("--gammas", default="gamma1,gamma2", help="comma-separated: gamma1,gamma2")
     p.add_argument("--source", default="embedded:test", help="image source of the frozen sets")
-    p.add_argument("--seed", type=int, default=2020)
+    p.add_argument("--seed", type=nonneg_int, default=2020)
     p.add_argument("--json", metavar="PATH", help="write the rows as JSON")
     p.add_argument("--markdown", metavar="PATH", help="write the table as Markdown")
     p.add_argument("--machine", default="", help="machine description for the table header")

@@ -22,7 +22,7 @@ PERTURBATION_AXIS = {"da": "severity k: k x the paper's DA ranges", "camera": "s
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
-    from prgflow.cli.options import positive_float, positive_int
+    from prgflow.cli.options import nonneg_int, positive_float, positive_int
     from prgflow.data.frozen import ALL_SET_NAMES, DEFAULT_N, DEFAULT_SEED
     from prgflow.evaluation.robustness import BASIN_PX, COMPONENT_THRESHOLD_PX, DEFAULT_BASELINES, MAX_SEVERITY
 
@@ -40,7 +40,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="also degrade each motion's clean pairs like the flight camera (blur, exposure, shot and read noise) at every severity")
     p.add_argument("--n", type=positive_int, default=DEFAULT_N, help=f"pairs per set (default {DEFAULT_N})")
     p.add_argument("--source", default="embedded:test", help="image source of the pairs")
-    p.add_argument("--seed", type=int, default=DEFAULT_SEED)
+    p.add_argument("--seed", type=nonneg_int, default=DEFAULT_SEED)
     p.add_argument("--fail-px", type=positive_float, default=COMPONENT_THRESHOLD_PX,
                    help=f"a pair fails when E_scale or E_trans exceeds this (paper px, default {COMPONENT_THRESHOLD_PX:g})")
     p.add_argument("--basin-px", type=positive_float, default=BASIN_PX,

@@ -14,7 +14,7 @@ import argparse
 import os
 
 from prgflow.cli.options import check_outputs, nonneg_int, positive_int
-from prgflow.errors import InputError
+from prgflow.errors import InputError, PRGFlowError
 
 FORMATS = ("onnx", "onnx-int8", "tflite", "tflite-int8")
 SUFFIXES = {"onnx": ".onnx", "onnx-int8": ".int8.onnx", "tflite": ".tflite", "tflite-int8": ".int8.tflite"}
@@ -114,6 +114,13 @@ def check_options(args: argparse.Namespace) -> None:
             raise InputError(f"--out {args.out}: --format {args.format} writes a {want} file; name it e.g. "
                              f"model{SUFFIXES[args.format]}")
     check_outputs(args, files=("out", "tensor_report"))
+    if args.format.endswith("-int8"):  # a bad --calibration must not cost the float32 export first
+        from prgflow.data.sources import build_source
+
+        try:
+            build_source(args.calibration)
+        except PRGFlowError as err:
+            raise InputError(f"--calibration {args.calibration}: {err}") from None
 
 
 def fp32_path(out: str, fmt: str) -> str:

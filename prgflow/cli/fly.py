@@ -22,6 +22,7 @@ import numpy as np
 
 from prgflow import optional
 from prgflow.cli.odometry import add_policy_arguments, issues_line, load_fusion_config, policy_from_args
+from prgflow.cli.options import nonneg_int, positive_int
 from prgflow.errors import InputError
 from prgflow.io_utils import ensure_writable_dir, ensure_writable_file, write_json_atomic, write_text_atomic
 from prgflow.odometry.derotate import PatchGeometry
@@ -51,8 +52,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--alignment", default="posyaw", choices=ALIGNERS.names(), help="trajectory alignment (default posyaw)")
     p.add_argument("--camera-noise", action="store_true", help="simulate camera noise (blur, noise, exposure)")
     p.add_argument("--both-noise", action="store_true", help="run each flight without and with camera noise")
-    p.add_argument("--threads", type=int, default=1, help="PyTorch threads for the network (default 1)")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--threads", type=positive_int, default=1, help="PyTorch threads for the network (default 1)")
+    p.add_argument("--seed", type=nonneg_int, default=0)
     p.add_argument("--duration", type=float, default=None, help="cut simulated flights to this many seconds")
     p.add_argument("--z-source", default="auto", choices=Z_SOURCES, help="vertical position from the zoom or the altimeter")
     p.add_argument("--refine-passes", type=int, default=2, help="attitude passes with the flow's acceleration removed (0 = plain Madgwick)")

@@ -99,6 +99,9 @@ def load_fusion_config(path: str | None) -> FusionConfig:
     """``FusionConfig`` from a JSON object of its fields (``None``: the defaults)."""
     if path is None:
         return FusionConfig()
+    if not os.path.isfile(path):
+        raise ConfigError(f"--fusion-config {path}: no such file; give the path of a JSON file holding an object of "
+                          "FusionConfig fields, e.g. {\"altimeter_sigma\": 0.05}")
     try:
         with open(path, encoding="utf-8") as fh:
             values = json.load(fh)

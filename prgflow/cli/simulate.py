@@ -12,6 +12,7 @@ import os
 
 from tqdm import tqdm
 
+from prgflow.cli.options import nonneg_int
 from prgflow.errors import InputError
 from prgflow.io_utils import ensure_writable_dir
 from prgflow.simulation import TRAJECTORIES, simulate_flight, write_euroc
@@ -27,7 +28,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--trajectory", default="circle", choices=TRAJECTORIES.names(), help="flight shape (default circle)")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder (DIR/mav0/... is written)")
     p.add_argument("--overwrite", action="store_true", help="replace a flight already in DIR/mav0 (refused otherwise)")
-    p.add_argument("--seed", type=int, default=0, help="seed of attitude excitation and sensor noise (default 0)")
+    p.add_argument("--seed", type=nonneg_int, default=0, help="seed of attitude excitation and sensor noise (default 0)")
     p.add_argument("--camera-noise", action="store_true", help="add read/shot noise, defocus, motion blur, exposure changes")
     p.add_argument("--duration", type=float, default=None, metavar="S", help="cut the flight after S seconds")
     p.set_defaults(func=run)

@@ -36,7 +36,8 @@ from prgflow.autopilot.optical_flow_rad import (
     sensor_yaw_in_body_frd,
 )
 from prgflow.cli.fly import TRAJECTORIES
-from prgflow.cli.options import check_outputs, positive_float, positive_int
+from prgflow.cli.odometry import add_policy_arguments, policy_from_args
+from prgflow.cli.options import check_outputs, nonneg_int, positive_float, positive_int
 from prgflow.errors import ConfigError, InputError
 from prgflow.flightlog import FlightLog
 from prgflow.io_utils import write_text_atomic
@@ -59,12 +60,13 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--every", type=positive_int, default=4, help="frames between estimates = one message per this many frames (default 4)")
     p.add_argument("--camera-noise", action="store_true", help="simulate camera noise (blur, noise, exposure)")
     p.add_argument("--threads", type=positive_int, default=1, help="PyTorch threads for the network (default 1)")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=nonneg_int, default=0)
     p.add_argument("--duration", type=positive_float, default=None, help="cut the simulated flight to this many seconds")
     p.add_argument("--rate", default="realtime", choices=RATES, help="pace at the log's time (default) or send as fast as possible")
     p.add_argument("--csv", metavar="PATH", help="also write the sent OPTICAL_FLOW_RAD fields, one row per message")
     p.add_argument("--distance-sensor", action="store_true",
                    help="also send the gated altimeter as DISTANCE_SENSOR (PX4 takes a MAVLink flow sensor's range from it)")
+    add_policy_arguments(p)
     p.add_argument("--sensor-id", type=int, default=0, help="sensor_id field (default 0)")
     p.add_argument("--system-id", type=int, default=1, help="MAVLink system id to send as (default 1: the vehicle's)")
     p.add_argument("--component-id", type=int, default=MAV_COMP_ID_PERIPHERAL,
@@ -76,7 +78,7 @@ def _flight(args: argparse.Namespace):
     if args.log:
         from prgflow.simulation import read_euroc
 
-        return read_euroc(args.log)
+        return read_euroc(args.log, policy_from_args(args))
     from prgflow.simulation import simulate_flight
 
     return simulate_flight(args.trajectory, seed=args.seed, camera_noise=args.camera_noise, duration=args.duration)
@@ -110,7 +112,7 @@ def run(args: argparse.Namespace) -> int:
     check_options(args)  # fail fast, before anything is simulated
     address = parse_address(args.mavlink)
     torch.set_num_threads(args.threads)  # 1 by default: extra threads lose more to contention than they gain at batch 1
-    config = PipelineConfig(every=args.every, geometry=PatchGeometry())
+    config = PipelineConfig(every=args.every, geometry=PatchGeometry(), policy=policy_from_args(args))
     estimator = build_flow_estimator(args.estimator, None) if args.estimator != "oracle" else None
     log = _flight(args)
     estimator = estimator or build_flow_estimator(args.estimator, log)

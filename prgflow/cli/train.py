@@ -71,7 +71,8 @@ def _report(n_stages: int):
         if state is None:
             print(f"{label}already finished in {cfg.out_dir}; skipped")
             return
-        end = "finished" if state["finished"] else "budget reached; --resume continues"
+        end = ("stopped early: validation did not improve for early_stopping_patience epochs" if state.get("stopped_early")
+               else "finished" if state["finished"] else "budget reached; --resume continues")
         print(f"{label}stopped at step {state['step']} ({end}); best validation E_scale+E_trans "
               f"{_px(state.get('best_val'))} at step {state.get('best_step')}; out: {cfg.out_dir}")
 

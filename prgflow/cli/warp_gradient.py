@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from prgflow.cli.options import check_outputs, nonneg_float, positive_int
+from prgflow.cli.options import check_outputs, nonneg_float, nonneg_int, positive_int
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -17,7 +17,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("model", help="shipped model name, run folder or .safetensors (its architecture and weights)")
     p.add_argument("--init", action="store_true", help="the model's architecture at its random initialisation")
-    p.add_argument("--seed", type=int, default=0, help="seed of --init and of the batches")
+    p.add_argument("--seed", type=nonneg_int, default=0, help="seed of --init and of the batches")
     p.add_argument("--batches", type=positive_int, default=4, help="batches to average over")
     p.add_argument("--batch-size", type=positive_int, default=32, help="pairs per batch (default 32)")
     p.add_argument("--gamma", default=None, choices=("gamma1", "gamma2"), help="gamma1 / gamma2 (default: what the model trained on)")

@@ -33,6 +33,8 @@ from prgflow.errors import DataError, InputError
 
 DEFAULT_SEED = 2020  # the paper's year; any fixed number would do
 DEFAULT_N = 1000
+# a set is held in memory (two 128 x 128 patches a pair, ~32 KB grey, ~100 KB RGB): 50,000 pairs are 1.6-5 GB
+MAX_N = 50_000
 SET_NAMES = ("gamma1-clean", "gamma1-da", "gamma2-clean", "gamma2-da")  # the paper's four: the benchmark
 # sets beyond the paper, evaluated on request: flight-like motion (almost no zoom, see GAMMAS["flight"])
 EXTRA_SET_NAMES = ("flight-clean", "flight-da")
@@ -108,6 +110,9 @@ def frozen_set(
     gamma, da = parse_set_name(name)
     if n <= 0:
         raise InputError(f"a frozen set needs at least one pair, not n={n}")
+    if n > MAX_N:
+        raise InputError(f"a frozen set of n={n} pairs would not fit in memory; give at most {MAX_N} "
+                         f"(the published figures use {DEFAULT_N})")
     src = build_source(source)
     images, names = [], []
     for i in range(len(src)) if len(src) < 1000 else range(min(64, n)):

@@ -44,6 +44,9 @@ def resolve_gamma(gamma: str | tuple[float, float, float] | list[float]) -> tupl
     g = tuple(float(x) for x in gamma)
     if len(g) != 3 or any(x < 0 for x in g):
         raise InputError(f"gamma must be three non-negative numbers [s, tx, ty], got {gamma!r}")
+    if g[0] >= 1 or g[1] > 1 or g[2] > 1:  # 1 + s <= 0 folds the image; |t| > 1 shifts the patch out of the crop
+        raise InputError(f"gamma {gamma!r} is out of range: s must be < 1 (the zoom 1 + s stays positive) and tx, ty "
+                         "<= 1 (half the 300 px crop); the paper's are gamma1 [0.25, 0.2, 0.2] and gamma2 [0.5, 0.4, 0.4]")
     return g  # type: ignore[return-value]
 
 

@@ -204,6 +204,19 @@ class MixtureSource:
         return part.load((index // len(self.parts)) % len(part))
 
 
+def _count(spec: str, text: str, default: int) -> int:
+    """The ``N`` of ``procedural:N``: a positive whole number (``default`` when left out)."""
+    if not text:
+        return default
+    try:
+        n = int(text)
+    except ValueError:
+        n = 0
+    if n < 1:
+        raise DataError(f"image source {spec!r}: N must be a positive whole number of images, e.g. procedural:1000")
+    return n
+
+
 def build_source(spec: str, min_side: int = 300):
     """Build an image source from a spec string (see module docstring)."""
     if "+" in spec:
@@ -212,9 +225,9 @@ def build_source(spec: str, min_side: int = 300):
     if kind == "embedded":
         return embedded_source(rest or "train", min_side)
     if kind == "procedural":
-        return ProceduralSource(count=int(rest) if rest else 100_000)
+        return ProceduralSource(count=_count(spec, rest, 100_000))
     if kind == "procedural-val":
-        return ProceduralSource(count=int(rest) if rest else 10_000, seed=VALIDATION_SEED, name="procedural-val")
+        return ProceduralSource(count=_count(spec, rest, 10_000), seed=VALIDATION_SEED, name="procedural-val")
     if kind == "folder":
         return folder_source(rest, min_side)
     if kind == "coco":

@@ -91,7 +91,7 @@ import dataclasses
 import math
 import time
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from scipy.stats import chi2
@@ -162,18 +162,31 @@ class FusionConfig:
         unknown = sorted(set(values) - names)
         if unknown:
             raise ConfigError(f"unknown fusion config field(s) {unknown}; known: {sorted(names)}")
-        try:
-            kwargs = {k: (tuple(float(x) for x in v) if k == "vis_vel_sigma" else type(getattr(cls, k))(v))
-                      for k, v in values.items()}
-        except (TypeError, ValueError) as err:
-            raise ConfigError(f"bad value in the fusion config: {err}") from err
-        return cls(**kwargs)
+        return cls(**{k: _field_value(k, v, getattr(cls, k)) for k, v in values.items()})
 
     @property
     def velocity_noise_density(self) -> float:
         """m/s^2/sqrt(Hz): accelerometer white noise and attitude leakage together."""
         att = 9.81 * self.attitude_sigma_rad * math.sqrt(2.0 * self.attitude_corr_s)
         return math.sqrt(self.accel_noise_density**2 + att**2)
+
+
+def _field_value(name: str, value: Any, default: Any) -> Any:
+    """``value`` as the type of field ``name`` (the type of its ``default``); ConfigError naming the field."""
+    def number(v: Any) -> bool:
+        return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+    if isinstance(default, tuple):
+        if not isinstance(value, (list, tuple)) or not all(number(v) for v in value):
+            raise ConfigError(f"bad value in the fusion config: {name} {value!r} is not a list of numbers, e.g. {list(default)}")
+        return tuple(float(v) for v in value)
+    if isinstance(default, int):
+        if not number(value) or value != int(value):
+            raise ConfigError(f"bad value in the fusion config: {name} {value!r} is not a whole number, e.g. {default}")
+        return int(value)
+    if not number(value):
+        raise ConfigError(f"bad value in the fusion config: {name} {value!r} is not a number, e.g. {default}")
+    return float(value)
 
 
 @dataclass

@@ -101,7 +101,7 @@ class TrainConfig:
 
 # option -> (rule, what the rule asks for); checked after each value has its type (see _coerce)
 _RULES: dict[str, tuple[Callable[[Any], bool], str]] = {
-    "lr": (lambda v: v > 0, "a positive learning rate, e.g. 0.0001"),
+    "lr": (lambda v: 0 < v <= 1, "a positive learning rate up to 1 (Adam diverges above), e.g. 0.0001"),
     "batch_size": (lambda v: v >= 1, "a positive number of pairs per step, e.g. 32"),
     "steps_per_epoch": (lambda v: v >= 1, "a positive number of steps"),
     "epochs": (lambda v: v >= 1, "a positive number of epochs"),
@@ -117,7 +117,7 @@ _RULES: dict[str, tuple[Callable[[Any], bool], str]] = {
     "threads": (lambda v: v >= 0, "0 (all cores) or a number of threads"),
     "seed": (lambda v: v >= 0, "a non-negative whole number"),
     "min_lr_ratio": (lambda v: 0 <= v <= 1, "a ratio in [0, 1]"),
-    "weight_decay": (lambda v: v >= 0, "0 (none) or a positive number"),
+    "weight_decay": (lambda v: 0 <= v <= 1, "0 (none) or a positive number up to 1, e.g. 0.0001"),
     "grad_clip": (lambda v: v >= 0, "0 (off) or a positive gradient norm"),
     "block_loss_weight": (lambda v: v >= 0, "a non-negative weight"),
     "da_strength": (lambda v: v >= 0, "0 (no augmentation) or a positive strength, 1 = the paper's"),

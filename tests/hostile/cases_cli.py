@@ -268,6 +268,10 @@ def api(id_: str, fn: Callable[[Path], None]) -> Case:
 
 
 # ---------------------------------------------------------------- the table
+def _nothing_written(tmp: Path) -> None:
+    assert not list(tmp.iterdir()), f"written before the bad option was refused: {sorted(os.listdir(tmp))}"
+
+
 def err(id_: str, argv: Sequence[str], match: str, setup: Callable[[Path], None] | None = None) -> Case:
     return Case(id_, "cli", tuple(argv), setup=setup, expect="error", match=match)
 
@@ -304,6 +308,12 @@ CASES: list[Case] = [
     err("bench-classical-same-file", ["bench", "classical", "--n", "1", "--json", "o", "--markdown", "o"], r"both name"),
     err("bench-classical-unknown-method", ["bench", "classical", "--n", "1", "--methods", "fft,nosuch"], r"--methods.*'nosuch'.*fft"),
     err("bench-classical-unknown-gamma", ["bench", "classical", "--n", "1", "--gammas", "gamma3"], r"--gammas.*gamma3"),
+    err("bench-classical-seed-negative", ["bench", "classical", "--n", "1", "--seed", "-1"], r"--seed: must be an integer >= 0"),
+    err("bench-classical-source-negative-count", ["bench", "classical", "--n", "1", "--source", "procedural:-2"],
+        r"'procedural:-2': N must be a positive whole number"),
+    err("bench-robustness-seed-negative", ["bench", "robustness", "--n", "1", "--seed", "-1"], r"--seed: must be an integer >= 0"),
+    err("cli-eval-n-does-not-fit-in-memory", ["eval", "identity", "--n", "100000000"], r"n=100000000 pairs would not fit in memory"),
+    err("cli-eval-source-count-word", ["eval", "identity", "--n", "3", "--source", "procedural:abc"], r"'procedural:abc': N must be"),
     ok("bench-classical-identity-ok", ["bench", "classical", "--n", "2", "--methods", "identity", "--gammas", "gamma1",
                                        "--json", "c.json", "--markdown", "c.md"], check_classical_identity),
     err("bench-pairs-seconds-zero", ["bench", "pairs", "--seconds", "0"], r"--seconds: must be a finite number > 0"),
@@ -360,6 +370,8 @@ CASES: list[Case] = [
     err("export-opset-word", ["export", TINY, "--opset", "latest"], r"--opset"),
     err("export-static-batch-negative", ["export", TINY, "--static-batch", "-4"], r"--static-batch"),
     err("export-calibration-pairs-zero", ["export", TINY, "--format", "onnx-int8", "--calibration-pairs", "0"], r"--calibration-pairs"),
+    Case("export-calibration-unknown-source", "cli", ("export", TINY, "--format", "onnx-int8", "--calibration", "nowhere", "--out", "{tmp}/m.onnx"),
+         match=r"--calibration nowhere: unknown image source", check=lambda tmp, out: _nothing_written(tmp)),
     err("export-accuracy-pairs-negative", ["export", TINY, "--accuracy-pairs", "-1"], r"--accuracy-pairs"),
     err("export-unknown-format", ["export", TINY, "--format", "coreml"], r"--format.*coreml"),
     err("export-unknown-model", ["export", "nosuchmodel"], r"nosuchmodel"),

@@ -469,4 +469,22 @@ CASES = [
     Case("sim-out-under-a-file", "simulate", ("simulate", "--out", "{tmp}/notes.txt/sim"), _files(notes__txt="keep me"), match=r"--out .*is a file"),
     Case("sim-duration-negative", "simulate", ("simulate", "--out", "{tmp}/s", "--duration", "-1"), match=r"duration must lie in"),
     Case("sim-duration-nan", "simulate", ("simulate", "--out", "{tmp}/s", "--duration", "nan"), match=r"duration must lie in"),
+    Case("sim-seed-negative", "simulate", ("simulate", "--out", "{tmp}/s", "--seed", "-4"), match=r"--seed: must be an integer >= 0"),
+    Case("fly-seed-negative", "fly", ("fly", "--seed", "-1"), match=r"--seed: must be an integer >= 0"),
+    Case("fly-threads-negative", "fly", ("fly", "--threads", "-1"), match=r"--threads: must be an integer >= 1"),
+    # stream takes the same damaged-log policies its errors recommend
+    Case("stream-log-imu-short", "stream", ("stream", "--mavlink", "udpout:127.0.0.1:9", "--log", "{tmp}/log", *ORACLE, "--rate", "max"),
+         log_with(imu_short), match=r"the IMU covers 0.000-0.520 s.*--on-bad-imu skip"),
+    Case("stream-log-imu-short-skip", "stream", ("stream", "--mavlink", "udpout:127.0.0.1:9", "--log", "{tmp}/log", *ORACLE, "--rate", "max",
+                                                 "--on-bad-imu", "skip"), log_with(imu_short), "ok"),
+    Case("stream-seed-negative", "stream", ("stream", "--mavlink", "udpout:127.0.0.1:9", "--seed", "-1"), match=r"--seed: must be an integer >= 0"),
+    # --fusion-config names a JSON file; its fields are checked one by one
+    Case("log-fusion-config-inline-json", "odometry", odo("--fusion", "eskf", "--fusion-config", '{"altimeter_sigma": 0.05}'), log_with(),
+         match=r"--fusion-config .*: no such file; give the path of a JSON file"),
+    Case("log-fusion-config-fraction-int", "odometry", odo("--fusion", "eskf", "--fusion-config", "{tmp}/f.json"),
+         _files(f__json='{"max_rejects": 2.5}'), match=r"bad value in the fusion config: max_rejects 2.5 is not a whole number"),
+    Case("log-fusion-config-scalar-for-list", "odometry", odo("--fusion", "eskf", "--fusion-config", "{tmp}/f.json"),
+         _files(f__json='{"vis_vel_sigma": 5}'), match=r"bad value in the fusion config: vis_vel_sigma 5 is not a list of numbers"),
+    Case("log-fusion-config-word", "odometry", odo("--fusion", "eskf", "--fusion-config", "{tmp}/f.json"),
+         _files(f__json='{"altimeter_sigma": "low"}'), match=r"bad value in the fusion config: altimeter_sigma 'low' is not a number"),
 ]
