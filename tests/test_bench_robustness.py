@@ -184,7 +184,7 @@ def test_cli_smoke(tmp_path, capsys) -> None:
 
 
 @pytest.mark.parametrize("extra,message", [
-    (["--baselines", "sift9"], "--baselines: unknown classical baseline 'sift9'"),
+    (["--baselines", "sift9"], "--baselines: unknown classical baseline or estimator 'sift9'"),
     (["--estimators", "nosuch+lk"], "--estimators: cannot refine 'nosuch'"),
     (["--baselines", ""], "no method to run"),
     (["--severity", "2"], "--severity: severity [2.0]"),

@@ -12,7 +12,7 @@ from prgflow.deploy.loading import FinalPrediction, LoadedModel
 from prgflow.deploy.onnx_export import ExportConfig, export_onnx, op_types
 from prgflow.deploy.quantize import PairCalibrationReader, QuantConfig, calibration_batches, quantize_model
 from prgflow.deploy.runtimes import RUNTIMES, RuntimeConfig, network_input, ort_runner
-from prgflow.deploy.speed import SpeedConfig, run_speed, time_call
+from prgflow.deploy.speed import SpeedConfig, add_orb_ratios, peak_fraction, rows_to_markdown, run_speed, time_call
 from prgflow.deploy.sweeps import vanilla_ps1
 from prgflow.errors import DeployError, InputError, RegistryError
 from prgflow.geometry.image_warp import warp_image
@@ -229,6 +229,34 @@ def test_speed_rows_are_consistent(tmp_path):
             assert k in r
         assert r["pairs_per_s"] == pytest.approx(r["batch"] * 1e3 / r["latency_ms"])
         assert r["achieved_gflops"] == pytest.approx(r["gflop_per_pair"] * r["pairs_per_s"])
+        assert r["peak_fraction"] == pytest.approx(r["achieved_gflops"] / r["sgemm_peak_gflops"])
+        assert 0 < r["peak_fraction"] < 1.5  # a measured peak: a small network cannot beat it by much
+
+
+def test_peak_fraction_from_known_flops_and_time():
+    # 8.5 MFLOP a pair at 1.25 ms a pair (800 pairs/s) = 6.8 GFLOP/s, against a 68 GFLOP/s peak: 10 %
+    assert peak_fraction(8.5e6, 1e3 / 1.25, 68.0) == pytest.approx(0.1)
+    assert peak_fraction(1e9, 10.0, 20.0) == pytest.approx(0.5)
+    assert np.isnan(peak_fraction(1e9, 10.0, 0.0)) and np.isnan(peak_fraction(1e9, 10.0, float("nan")))
+
+
+def test_orb_ratio_is_taken_at_the_same_thread_count():
+    rows = [dict(kind="deep", model="m", threads=1, pairs_per_s=730.0), dict(kind="deep", model="m", threads=2, pairs_per_s=900.0),
+            dict(kind="classical", model="orb", threads=1, pairs_per_s=146.0), dict(kind="pipeline", model="p", threads=1, pairs_per_s=30.0)]
+    add_orb_ratios(rows)
+    assert rows[0]["x_orb"] == pytest.approx(5.0) and rows[2]["x_orb"] == pytest.approx(1.0)
+    assert "x_orb" not in rows[1] and "x_orb" not in rows[3]  # no ORB row at 2 threads; the pipeline is not a pair estimator
+
+
+def test_speed_pipeline_row_smoke(tmp_path):
+    cfg = SpeedConfig(models=(), runtimes=(), threads=(1,), batches=(1,), baselines=(), workdir=str(tmp_path),
+                      pipeline=True, pipeline_duration=0.4)
+    rows = run_speed(cfg)
+    (row,) = [r for r in rows if r["kind"] == "pipeline"]
+    assert row["threads"] == 1 and row["frames_per_s"] > 0 and row["frames"] > 30 and np.isfinite(row["rmse_m"])
+    assert row["frames_per_s"] / row["pairs_per_s"] == pytest.approx(row["frames"] / row["calls"])  # one clock, per frame and per pair
+    assert set(row["seconds_per_frame_ms"]) >= {"estimator", "patches", "attitude"}
+    assert "input frames/s" in rows_to_markdown(rows, "test machine")
 
 
 def test_sweep_networks_grow_as_specified():

@@ -128,6 +128,60 @@ def test_hybrid_falls_back_to_the_inner_estimate_when_nothing_aligns() -> None:
         assert res.h[0] == pytest.approx(inner)
 
 
+def test_hybrid_refines_a_close_start_on_the_fine_levels_only(image: np.ndarray, monkeypatch) -> None:
+    import prgflow.refinement.hybrid as hybrid
+
+    truth = np.array([0.06, 0.04, -0.03])
+    g1, g2 = _pair(image, truth)
+    close = truth + np.array([0.004, 0.003, -0.002])  # about half a paper px off: the start already aligns
+    assert alignment_score(g1, g2, close)[0] >= HybridConfig().fine_start_zncc
+    levels_run = []
+    real = hybrid._refine_prepared
+
+    def spy(pp, h0, cfg):
+        levels_run.append(cfg.levels)
+        return real(pp, h0, cfg)
+
+    monkeypatch.setattr(hybrid, "_refine_prepared", spy)
+    res = RefinedEstimator(_Constant(close), "const+lk", batched=True).estimate_with_score(g1[None], g2[None])
+    assert levels_run == [2] and res.source[0] == "inner"
+    es, et = _err(res.h[0], truth)
+    assert es < 0.1 and et < 0.05
+    full = RefinedEstimator(_Constant(close), "const+lk", batched=True, config=HybridConfig(fine_start_zncc=2.0))
+    levels_run.clear()
+    res_full = full.estimate_with_score(g1[None], g2[None])
+    assert levels_run == [4]  # > 1: always the whole pyramid
+    assert res.h[0] == pytest.approx(res_full.h[0], abs=2e-4)
+    far = truth + np.array([0.0, 0.06, 0.0])  # 9 px off: the start's ZNCC is low, the whole pyramid runs
+    assert alignment_score(g1, g2, far)[0] < HybridConfig().fine_start_zncc
+    levels_run.clear()
+    RefinedEstimator(_Constant(far), "const+lk", batched=True).estimate_with_score(g1[None], g2[None])
+    assert levels_run[0] == 4
+
+
+def test_hybrid_score_is_the_alignment_score_of_its_estimate(image: np.ndarray) -> None:
+    # the odometry pipeline reuses this ZNCC for the confidence instead of scoring the pair again
+    truths = np.array([[0.05, 0.03, -0.02], [-0.04, 0.0, 0.05]])
+    pairs = [_pair(image, t, xy) for t, xy in zip(truths, [(10, 0), (60, 0)])]
+    g1, g2 = np.stack([p[0] for p in pairs]), np.stack([p[1] for p in pairs])
+    res = RefinedEstimator(_Constant([0.0, 0.0, 0.0]), "const+lk", batched=True).estimate_with_score(g1, g2)
+    for k in range(2):
+        assert res.zncc[k] == pytest.approx(alignment_score(g1[k], g2[k], res.h[k])[0], abs=1e-6)
+
+
+def test_lk_small_solvers_match_numpy() -> None:
+    from prgflow.refinement.lucas_kanade import _median, _solve3
+
+    rng = np.random.default_rng(1)
+    for n in (1, 2, 7, 16, 1001):
+        v = rng.normal(size=n).astype(np.float32)
+        assert _median(v) == pytest.approx(float(np.median(v)))
+    m = rng.normal(size=(3, 50)).astype(np.float32)
+    hess, grad = m @ m.T, rng.normal(size=3).astype(np.float32)
+    assert _solve3(hess, grad) == pytest.approx(np.linalg.solve(hess.astype(np.float64), grad.astype(np.float64)), rel=1e-9)
+    assert _solve3(np.zeros((3, 3)), grad) is None
+
+
 def test_refined_names_resolve_in_the_registries() -> None:
     from prgflow.odometry.flow_estimators import build_flow_estimator
 

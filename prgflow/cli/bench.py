@@ -15,7 +15,7 @@ import argparse
 import importlib
 import platform
 
-from prgflow.cli.options import check_names, check_outputs, name_list, nonneg_int, positive_float, positive_int
+from prgflow.cli.options import check_names, check_outputs, check_plot_path, name_list, nonneg_int, positive_float, positive_int
 from prgflow.errors import InputError
 
 SUB_BENCHMARKS: dict[str, str] = {
@@ -111,6 +111,8 @@ def _confidence(args: argparse.Namespace) -> int:
     from prgflow.io_utils import write_json_atomic
 
     check_outputs(args, files=("write_calibration", "png", "json"))
+    if args.png:
+        check_plot_path(args.png, "--png")
     estimators = name_list(args.estimators)
     check_estimators("--estimators", estimators)
     cfg = ConfidenceBenchConfig(estimators=estimators, n=args.n, good_px=args.good_px)

@@ -43,6 +43,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--markdown", metavar="PATH", default="", help="write the rows as a Markdown table")
     p.add_argument("--from-json", metavar="PATH", default="", help="re-render an earlier --json run (no measuring)")
     p.add_argument("--machine", default="", help="machine description (default: read from the CPU)")
+    p.add_argument("--pipeline", action="store_true",
+                   help="add a row of the flight pipeline: input frames/s of 'prgflow fly' (default estimator, default "
+                        "flight) on one thread, timed by the pipeline itself")
+    p.add_argument("--pipeline-duration", type=positive_float, default=None, metavar="S",
+                   help="with --pipeline: cut the flight to S seconds (default: the whole flight)")
     p.set_defaults(func=run)
 
 
@@ -65,11 +70,22 @@ def run(args: argparse.Namespace) -> int:
     cfg.machine = args.machine or machine_name()
     rows = run_speed(cfg)
     print(f"machine: {cfg.machine}")
-    print(f"{'model':28} {'runtime':14} {'isa':6} {'thr':>3} {'batch':>5} {'pairs/s':>9} {'lat ms':>8} {'p10-p90 ms':>15} {'GFLOP/s':>8}")
+    peaks = sorted({(r["threads"], r["sgemm_peak_gflops"]) for r in rows if "sgemm_peak_gflops" in r})
+    if peaks:
+        print("measured SGEMM peak (best of 5 1024^3 matmuls): " + ", ".join(f"{g:.1f} GFLOP/s on {t} thread(s)" for t, g in peaks))
+    print(f"{'model':28} {'runtime':14} {'isa':6} {'thr':>3} {'batch':>5} {'pairs/s':>9} {'x ORB':>6} {'lat ms':>8} "
+          f"{'p10-p90 ms':>15} {'GFLOP/s':>8} {'%peak':>6}")
     for r in rows:
         gf = f"{r['achieved_gflops']:8.1f}" if "achieved_gflops" in r else f"{'-':>8}"
-        print(f"{r['model']:28} {r['runtime'][:14]:14} {r['isa']:6} {r['threads']:3d} {r['batch']:5d} {r['pairs_per_s']:9.0f} "
-              f"{r['latency_ms']:8.3f} {r['latency_p10_ms']:7.3f}-{r['latency_p90_ms']:7.3f} {gf}")
+        pf = r.get("peak_fraction")
+        pct = f"{100 * pf:6.1f}" if pf is not None and pf == pf else f"{'-':>6}"
+        xo = f"{r['x_orb']:6.2f}" if "x_orb" in r else f"{'-':>6}"
+        print(f"{r['model']:28} {r['runtime'][:14]:14} {r['isa']:6} {r['threads']:3d} {r['batch']:5d} {r['pairs_per_s']:9.0f} {xo} "
+              f"{r['latency_ms']:8.3f} {r['latency_p10_ms']:7.3f}-{r['latency_p90_ms']:7.3f} {gf} {pct}")
+    for r in rows:
+        if r.get("kind") == "pipeline":
+            stages = ", ".join(f"{k} {v:.2f}" for k, v in r["seconds_per_frame_ms"].items())
+            print(f"pipeline: {r['frames_per_s']:.1f} input frames/s ({r['notes']}); ms per input frame: {stages}")
     doc = {"machine": cfg.machine, "command": "prgflow bench speed", "rows": rows}
     if args.sweeps:
         from prgflow.deploy.sweeps import plot_sweeps, run_sweeps
@@ -114,11 +130,20 @@ def _speed_config(args: argparse.Namespace):
     baselines = name_list(args.baselines)
     if baselines:
         check_estimators("--baselines", baselines)
+    if args.pipeline_duration is not None:
+        from prgflow.simulation import make_trajectory
+
+        if not args.pipeline:
+            raise InputError("--pipeline-duration needs --pipeline")
+        full = make_trajectory("circle", seed=0).duration
+        if args.pipeline_duration > full + 1e-9:
+            raise InputError(f"--pipeline-duration must lie in (0, {full:.2f}] s (the circle flight), got {args.pipeline_duration}")
     isa = name_list(args.isa)
     check_names("--isa", isa, tuple(ISA_SETTINGS), allow_empty=True, kind="instruction-set setting")
     return SpeedConfig(models=models, runtimes=runtimes, threads=int_list("--threads", args.threads, 0),
                        batches=int_list("--batches", args.batches, 1), repeats=args.repeats, round_s=args.round_s,
-                       baselines=baselines, isa_settings=isa, workdir=args.workdir)
+                       baselines=baselines, isa_settings=isa, workdir=args.workdir, pipeline=args.pipeline,
+                       pipeline_duration=args.pipeline_duration)
 
 
 def _read_speed_json(path: str) -> dict:

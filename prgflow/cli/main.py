@@ -29,6 +29,7 @@ developers.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import datetime
 import importlib
 import logging
@@ -131,7 +132,8 @@ def main(argv: list[str] | None = None) -> int:
             print(f"prgflow: error: give a COMMAND, one of: {', '.join(SUBCOMMANDS)} (prgflow --help says what each does)",
                   file=sys.stderr)
             return EXIT_USAGE
-        return int(args.func(args) or 0)
+        with guarded_stdout():
+            return int(args.func(args) or 0)
     except SystemExit as done:  # argparse's --help / --version / usage error (already printed), or a command's exit
         return exit_status(done)
     except BaseException as err:  # noqa: BLE001 - every other failure becomes one line
@@ -163,6 +165,11 @@ def report_failure(err: BaseException, command: str, argv: Sequence[str], verbos
     if isinstance(err, OSError) and err.filename is not None:
         print(prefix + "error: " + os_error_line(err), file=sys.stderr)
         return EXIT_FAILURE
+    if isinstance(err, StdoutWriteError):  # `prgflow estimate ... > /proc/version`
+        _silence_stdout()
+        print(prefix + f"error: cannot write to standard output ({err.strerror or 'I/O error'}); "
+              "redirect it to a writable file or use --json PATH", file=sys.stderr)
+        return EXIT_FAILURE
     if isinstance(err, ModuleNotFoundError) and err.name and err.name.split(".")[0] in _optional_packages():
         from prgflow.optional import missing_message
 
@@ -173,6 +180,48 @@ def report_failure(err: BaseException, command: str, argv: Sequence[str], verbos
     text = one_line(str(err))
     print(prefix + f"error: unexpected {type(err).__name__}" + (f": {text}" if text else "") + f" ({where})", file=sys.stderr)
     return EXIT_FAILURE
+
+
+class StdoutWriteError(OSError):
+    """Standard output could not be written (a full disk, a device that refuses writes)."""
+
+
+class _GuardedStream:
+    """Standard output whose write errors are told apart from the command's own file errors."""
+
+    def __init__(self, stream):
+        self._stream = stream
+
+    def write(self, text: str) -> int:
+        try:
+            return self._stream.write(text)
+        except BrokenPipeError:
+            raise
+        except OSError as err:
+            raise StdoutWriteError(err.errno, err.strerror) from None
+
+    def flush(self) -> None:
+        try:
+            self._stream.flush()
+        except BrokenPipeError:
+            raise
+        except OSError as err:
+            raise StdoutWriteError(err.errno, err.strerror) from None
+
+    def __getattr__(self, name: str):
+        return getattr(self._stream, name)
+
+
+@contextlib.contextmanager
+def guarded_stdout():
+    """Run the body with ``sys.stdout`` wrapped so that a failed print raises :class:`StdoutWriteError`."""
+    original = sys.stdout
+    sys.stdout = _GuardedStream(original)
+    try:
+        yield
+        sys.stdout.flush()
+    finally:
+        sys.stdout = original
 
 
 def _optional_packages() -> set[str]:

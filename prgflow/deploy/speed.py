@@ -5,9 +5,18 @@ calls as fit in ``round_s``; per round the time per call; reported are the
 median, the 10th and 90th percentiles over rounds.  Inputs are real pairs of
 the frozen ``gamma1-clean`` set.  Achieved GFLOP/s = FLOPs per pair
 (prgflow.models.count_flops: conv + linear, 2 per multiply-add) x pairs/s,
-against (a) a measured fp32 SGEMM peak at the same thread count and (b) the
-nominal peak ``cores x GHz x FLOP/cycle`` (assumed 32 fp32 FLOP/cycle/core:
-two 256-bit FMA pipes, e.g. AMD Zen 4, whose AVX-512 is double-pumped).
+against (a) the host's measured fp32 SGEMM peak at the same thread count
+(measured once per run: the best of a few 1024^3 PyTorch matmuls), reported as
+``peak_fraction`` = achieved / measured peak, and (b) the nominal peak
+``cores x GHz x FLOP/cycle`` (assumed 32 fp32 FLOP/cycle/core: two 256-bit FMA
+pipes, e.g. AMD Zen 4, whose AVX-512 is double-pumped).  ``x_orb`` = pairs/s
+over ORB's in the same run at the same thread count.
+
+``pipeline=True`` adds one row of the flight pipeline itself: ``prgflow fly``'s
+default estimator on its default flight (circle, no camera noise, seed 0), on
+one thread (PyTorch and OpenCV), timed by the pipeline's own clock
+(:attr:`prgflow.odometry.pipeline.OdometryResult.frames_per_s`: input frames per
+second, frame rendering excluded).
 
 Instruction sets: PyTorch honours ``ATEN_CPU_CAPABILITY`` (its own kernels),
 ``ONEDNN_MAX_CPU_ISA`` (oneDNN convolutions) and ``MKL_ENABLE_INSTRUCTIONS``
@@ -64,6 +73,8 @@ class SpeedConfig:
     workdir: str = ""
     isa_settings: tuple[str, ...] = ()  # e.g. ("native", "avx2", "sse4"): PyTorch, batch 1, 1 thread
     machine: str = ""
+    pipeline: bool = False  # add the flight pipeline's row (prgflow fly, default estimator and flight, 1 thread)
+    pipeline_duration: float | None = None  # cut the flight to this many seconds (None = the whole flight)
     extra: dict = field(default_factory=dict)
 
 
@@ -130,18 +141,80 @@ def resolve_threads(t: int) -> int:
     return t if t > 0 else (os.cpu_count() or 1)
 
 
-def sgemm_peak_gflops(threads: int, n: int = 1024) -> float:
-    """Measured fp32 GEMM throughput (PyTorch/MKL) at ``threads`` threads: the practical peak."""
+def sgemm_peak_gflops(threads: int, n: int = 1024, tries: int = 5) -> float:
+    """Measured fp32 GEMM throughput (PyTorch/MKL) at ``threads`` threads, the best of ``tries`` calls (after a
+    warm-up): the host's practical peak.  The best, not the median, because other jobs on a shared host only
+    ever slow a call down."""
     import torch
 
     old = torch.get_num_threads()
     torch.set_num_threads(threads)
     try:
         a, b = torch.rand(n, n), torch.rand(n, n)
-        t = time_call(lambda: torch.mm(a, b), warmup=2, repeats=5, round_s=0.2)
+        torch.mm(a, b)
+        best = float("inf")
+        for _ in range(max(1, tries)):
+            t0 = time.perf_counter()
+            torch.mm(a, b)
+            best = min(best, time.perf_counter() - t0)
     finally:
         torch.set_num_threads(old)
-    return 2 * n**3 / (t.median_ms * 1e-3) / 1e9
+    return 2 * n**3 / max(best, 1e-9) / 1e9
+
+
+def peak_fraction(flop_per_pair: float, pairs_per_s: float, peak_gflops: float) -> float:
+    """Achieved share of the measured peak: ``FLOPs per pair x pairs/s / peak`` (NaN without a usable peak)."""
+    if not (np.isfinite(peak_gflops) and peak_gflops > 0):
+        return float("nan")
+    return flop_per_pair * pairs_per_s / 1e9 / peak_gflops
+
+
+def add_orb_ratios(rows: list[dict], reference: str = "orb") -> None:
+    """``x_orb`` on every model and baseline row: its pairs/s over the ``reference`` baseline's at the same thread count, same run."""
+    ref = {r["threads"]: r["pairs_per_s"] for r in rows if r.get("kind") == "classical" and r["model"] == reference}
+    for r in rows:
+        if r.get("kind") in ("deep", "classical") and r["threads"] in ref and ref[r["threads"]] > 0:
+            r["x_orb"] = r["pairs_per_s"] / ref[r["threads"]]
+
+
+def pipeline_row(machine: str, duration: float | None = None, trajectory: str = "circle") -> dict:
+    """The flight pipeline on one thread: ``prgflow fly``'s default estimator on its default flight.
+
+    ``frames_per_s`` (input frames per second, the pipeline's own clock, frame rendering excluded) is the
+    number; ``pairs_per_s`` / ``latency_ms`` are per estimated pair (one every ``PipelineConfig.every`` frames),
+    and ``seconds_per_frame_ms`` splits a frame's time into the pipeline's stages.
+    """
+    import cv2
+    import torch
+
+    from prgflow.odometry.flights import evaluate_flight
+    from prgflow.odometry.flow_estimators import DEFAULT_ESTIMATOR, build_flow_estimator
+    from prgflow.odometry.pipeline import PipelineConfig
+    from prgflow.simulation import simulate_flight
+
+    old_torch, old_cv = torch.get_num_threads(), cv2.getNumThreads()
+    torch.set_num_threads(1)
+    cv2.setNumThreads(1)
+    try:
+        est = build_flow_estimator(DEFAULT_ESTIMATOR, None)
+        log = simulate_flight(trajectory, seed=0, camera_noise=False, duration=duration)
+        cfg = PipelineConfig()
+        run = evaluate_flight(log, est, cfg, trajectory=trajectory)
+    finally:
+        torch.set_num_threads(old_torch)
+        cv2.setNumThreads(old_cv)
+    res = run.result
+    pairs = len(res.failed)
+    ms_pair = res.processing_s / pairs * 1e3
+    return dict(
+        kind="pipeline", model=DEFAULT_ESTIMATOR, runtime="prgflow fly", threads=1, batch=1,
+        pairs_per_s=1e3 / ms_pair, latency_ms=ms_pair, latency_p10_ms=ms_pair, latency_p90_ms=ms_pair, calls=pairs,
+        frames_per_s=res.frames_per_s, frames=res.frames, every=cfg.every,
+        seconds_per_frame_ms={k: v / res.frames * 1e3 for k, v in res.seconds.items()},
+        rmse_m=run.errors.rmse_m, isa="native", machine=machine,
+        notes=f"{trajectory} flight{'' if duration is None else f' cut to {duration:g} s'}, seed 0, no camera noise: "
+              f"{res.frames_per_s:.0f} input frames/s, RMSE {run.errors.rmse_m:.3f} m",
+    )
 
 
 def benchmark_inputs(n: int, in_channels: int) -> np.ndarray:
@@ -183,6 +256,7 @@ def run_speed(cfg: SpeedConfig) -> list[dict]:
                         kind="deep", model=model.name, runtime=rt, threads=threads, batch=b, pairs_per_s=pps,
                         latency_ms=tm.median_ms, latency_p10_ms=tm.p10_ms, latency_p90_ms=tm.p90_ms, calls=tm.calls,
                         gflop_per_pair=flops / 1e9, achieved_gflops=flops * pps / 1e9, sgemm_peak_gflops=peaks[t],
+                        peak_fraction=peak_fraction(flops, pps, peaks[t]),
                         nominal_peak_gflops=threads * ghz * FLOP_PER_CYCLE_FP32, isa="native", machine=machine,
                         notes=runner.notes,
                     ))
@@ -190,6 +264,9 @@ def run_speed(cfg: SpeedConfig) -> list[dict]:
     rows += time_baselines(cfg, machine)
     if cfg.isa_settings:
         rows += isa_rows(cfg, machine)
+    if cfg.pipeline:
+        rows.append(pipeline_row(machine, cfg.pipeline_duration))
+    add_orb_ratios(rows)
     return rows
 
 
@@ -259,14 +336,24 @@ def _isa_worker(job: dict) -> list[dict]:
 
 
 def rows_to_markdown(rows: list[dict], machine: str) -> str:
-    """Batch-1 and batched tables: pairs/s (median) and latency spread, one line per row."""
+    """Batch-1 and batched tables: pairs/s (median) and latency spread, one line per row.
+
+    ``% peak`` = achieved GFLOP/s over the measured SGEMM peak (in brackets); ``x ORB`` = pairs/s over ORB's in
+    the same run; a pipeline row gives input frames/s in its notes column."""
+    order = {"deep": 0, "classical": 1, "pipeline": 2}
     out = [f"Machine: {machine}", "",
-           "| model | runtime | ISA | threads | batch | pairs/s | latency ms (p10-p90) | GFLOP/s (SGEMM peak) |",
-           "|---|---|---|---|---|---|---|---|"]
-    for r in sorted(rows, key=lambda r: (r.get("kind") != "deep", r["model"], r["batch"], r["threads"], r["runtime"], r["isa"])):
+           "| model | runtime | ISA | threads | batch | pairs/s | x ORB | latency ms (p10-p90) | GFLOP/s (SGEMM peak) | % peak | notes |",
+           "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in sorted(rows, key=lambda r: (order.get(r.get("kind"), 3), r["model"], r["batch"], r["threads"], r["runtime"], r["isa"])):
         gf = f"{r['achieved_gflops']:.1f} ({r['sgemm_peak_gflops']:.0f})" if "achieved_gflops" in r else "-"
+        pf = r.get("peak_fraction")
+        if pf is None and "achieved_gflops" in r and r.get("sgemm_peak_gflops"):
+            pf = r["achieved_gflops"] / r["sgemm_peak_gflops"]  # rows of runs before the column existed
+        pct = f"{100 * pf:.1f}" if isinstance(pf, (int, float)) and np.isfinite(pf) else "-"
+        x_orb = f"{r['x_orb']:.2f}" if isinstance(r.get("x_orb"), (int, float)) else "-"
+        notes = r.get("notes", "") if r.get("kind") == "pipeline" else ""
         out.append(f"| {r['model']} | {r['runtime']} | {r['isa']} | {r['threads']} | {r['batch']} | {r['pairs_per_s']:.0f} | "
-                   f"{r['latency_ms']:.3f} ({r['latency_p10_ms']:.3f}-{r['latency_p90_ms']:.3f}) | {gf} |")
+                   f"{x_orb} | {r['latency_ms']:.3f} ({r['latency_p10_ms']:.3f}-{r['latency_p90_ms']:.3f}) | {gf} | {pct} | {notes} |")
     return "\n".join(out) + "\n"
 
 

@@ -40,6 +40,7 @@ from prgflow.odometry.madgwick import MadgwickConfig, madgwick_batch
 from prgflow.odometry.quaternion import matrix_to_quat, quat_slerp, quat_to_matrix
 from prgflow.odometry.refine import gravity_only_accel, linear_acceleration, rederotate_warps
 from prgflow.refinement.confidence import confidence_from_zncc, load_calibration
+from prgflow.refinement.hybrid import RefinedEstimator
 from prgflow.refinement.lucas_kanade import alignment_score
 from prgflow.odometry.velocity import depth_along_axis, displacement_from_warp
 
@@ -269,15 +270,25 @@ def _estimate_warps(
     pending: list[PatchPair] = []
     pending_j: list[int] = []  # pair index of each pending pair
 
+    refined = _refined_of(estimator)
+
     def flush() -> None:
         t = time.perf_counter()
-        warps[pending_j] = estimator.estimate_pairs(pending)
-        sec["estimator"] += time.perf_counter() - t
-        if config.confidence:
-            t = time.perf_counter()
-            for j, pair in zip(pending_j, pending):
-                zncc[j] = alignment_score(pair.p1, pair.p2, warps[j])[0]
-            sec["rest"] += time.perf_counter() - t
+        if refined is not None:  # the refinement already scored its own alignment: the same ZNCC, not computed twice
+            res = refined.estimate_with_score(np.stack([p.p1 for p in pending])[..., None],
+                                              np.stack([p.p2 for p in pending])[..., None])
+            warps[pending_j] = res.h
+            if config.confidence:
+                zncc[pending_j] = res.zncc
+            sec["estimator"] += time.perf_counter() - t
+        else:
+            warps[pending_j] = estimator.estimate_pairs(pending)
+            sec["estimator"] += time.perf_counter() - t
+            if config.confidence:
+                t = time.perf_counter()
+                for j, pair in zip(pending_j, pending):
+                    zncc[j] = alignment_score(pair.p1, pair.p2, warps[j])[0]
+                sec["rest"] += time.perf_counter() - t
         pending.clear()
         pending_j.clear()
 
@@ -308,6 +319,18 @@ def _estimate_warps(
     if pending:
         flush()
     return warps, zncc
+
+
+def _refined_of(estimator: FlowEstimator) -> RefinedEstimator | None:
+    """The :class:`RefinedEstimator` behind a flow estimator that only adapts it to patch pairs, else None.
+
+    Its ``estimate_with_score`` returns the labels with the ZNCC of the patches aligned by each (the score of
+    :func:`alignment_score` on the same pre-smoothed patches), so the pipeline's confidence reuses it.
+    """
+    inner = getattr(estimator, "inner", None)
+    if isinstance(inner, RefinedEstimator) and getattr(estimator, "batched", False):
+        return inner
+    return None
 
 
 def _dead_reckon(

@@ -5,6 +5,11 @@ would yield better explainability and performance").  Per pair:
 
 1. the inner estimator (a network, batched) gives ``h0``;
 2. :func:`prgflow.refinement.lucas_kanade.refine` polishes it, coarse to fine;
+   when ``h0`` already aligns the patches (its own ZNCC at least
+   ``fine_start_zncc``), on the finest ``fine_levels`` pyramid levels only (the
+   coarse levels cannot improve a start that is inside the fine basin, cost as
+   many iterations as the rest, and on weak texture can pull it into a wrong
+   zoom), and through the whole pyramid only if that does not align;
 3. if the aligned patches correlate less than ``accept_zncc`` (a refinement
    that fell into a wrong basin: the zero-mean normalised cross-correlation of
    a correct alignment is close to 1 and of a wrong one far below it), the
@@ -23,13 +28,13 @@ Convention: labels ``h = [s, tx, ty]`` as :mod:`prgflow.data.pairs` (P1 -> P2).
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from prgflow.baselines.base import Baseline, BaselineCard, as_grey_patch
 from prgflow.errors import InputError, RegistryError
-from prgflow.refinement.lucas_kanade import LKConfig, alignment_score, refine
+from prgflow.refinement.lucas_kanade import LKConfig, LKResult, _Prepared, _refine_prepared, _score_prepared
 
 REFINE_SUFFIX = "+lk"
 
@@ -40,6 +45,11 @@ class HybridConfig:
     accept_zncc: float = 0.9  # below this after refining h0, try the restarts
     restarts: tuple[str, ...] = ("fft", "identity")  # classical baselines that give extra starting points
     zoom_starts: tuple[float, ...] = (-0.2, -0.1, 0.1, 0.2)  # then h0's shift with these zooms (s), for a wrong zoom
+    # a start whose own ZNCC is at least this is inside the basin of the finest ``fine_levels`` levels: refine
+    # there only (the coarse levels would not move it); the full pyramid runs only if that does not reach
+    # ``accept_zncc``.  > 1 = always the full pyramid
+    fine_start_zncc: float = 0.95
+    fine_levels: int = 2
 
 
 @dataclass(frozen=True)
@@ -82,18 +92,18 @@ class RefinedEstimator:
 
     def _refine_one(self, a: np.ndarray, b: np.ndarray, h0: np.ndarray, cfg: HybridConfig) -> tuple[np.ndarray, float, str]:
         best_h, best_z, best_src = np.full(3, np.nan), -np.inf, "none"
-        z0 = np.nan
+        pp = _Prepared(a, b, cfg.lk.blur_sigma)  # smoothed once, pyramid levels shared by every start
         if np.isfinite(h0).all():
-            z0, _ = alignment_score(a, b, h0, cfg.lk.blur_sigma)
+            z0, _ = _score_prepared(pp, h0)
             best_h, best_z, best_src = h0, (z0 if np.isfinite(z0) else -np.inf), "inner-unrefined"
-            r = refine(a, b, h0, cfg.lk)
+            r = _refine_from(pp, h0, best_z, cfg)
             if r.ok and r.zncc > best_z:
                 best_h, best_z, best_src = r.h, r.zncc, "inner"
         if best_z < cfg.accept_zncc:
             for name, start in self._starts(a, b, h0, cfg):
                 if not np.isfinite(start).all():
                     continue
-                r = refine(a, b, start, cfg.lk)
+                r = _refine_prepared(pp, start, cfg.lk)
                 if r.ok and r.zncc > best_z:
                     best_h, best_z, best_src = r.h, r.zncc, name
                 if best_z >= cfg.accept_zncc:
@@ -116,6 +126,18 @@ class RefinedEstimator:
         return res.h[0] if single else res.h
 
 
+def _refine_from(pp: _Prepared, h0: np.ndarray, z0: float, cfg: HybridConfig) -> LKResult:
+    """Refine ``h0`` (whose ZNCC is ``z0``): on the finest levels only when ``z0`` says it is already close, else
+    (or when that does not align) through the whole pyramid."""
+    lk = cfg.lk
+    if z0 >= cfg.fine_start_zncc and 0 < cfg.fine_levels < lk.levels:
+        iters = tuple(lk.iterations) + (lk.iterations[-1],) * max(0, lk.levels - len(lk.iterations))
+        fine = _refine_prepared(pp, h0, replace(lk, levels=cfg.fine_levels, iterations=iters[lk.levels - cfg.fine_levels:]))
+        if fine.ok and fine.zncc >= cfg.accept_zncc:
+            return fine
+    return _refine_prepared(pp, h0, lk)
+
+
 def _grey_batch(p: np.ndarray, which: str) -> np.ndarray:
     p = np.asarray(p)
     if p.ndim == 2 or (p.ndim == 3 and p.shape[-1] in (1, 3)):
@@ -136,7 +158,8 @@ class RefinedBaseline(Baseline):
         self.card = BaselineCard(
             inner_name + REFINE_SUFFIX, "",
             f"{what}, refined by inverse-compositional Lucas-Kanade on the pseudo-similarity "
-            f"(pyramid of {config.lk.levels}, Huber weights, gain/bias projected out); restarts from "
+            f"(pyramid of {config.lk.levels}, the finest {config.fine_levels} when the start's ZNCC >= "
+            f"{config.fine_start_zncc}, Huber weights, gain/bias projected out); restarts from "
             f"{', '.join(config.restarts)} below ZNCC {config.accept_zncc}",
         )
 

@@ -77,8 +77,20 @@ def _pyramid(img: np.ndarray, levels: int) -> list[np.ndarray]:
     return out
 
 
+def _centred_axis(n: int, centre: float) -> np.ndarray:
+    return np.arange(n, dtype=np.float32) - np.float32(centre)
+
+
 class _Level:
-    """Pre-computed template data of one pyramid level (the IC algorithm's step 3-6)."""
+    """Pre-computed template data of one pyramid level (the IC algorithm's step 3-6).
+
+    The warp is axis-aligned (``x2 = a x1 + b`` per axis), so the template pixels
+    that land inside the input form a rectangle: rows ``y0..y1`` x columns
+    ``x0..x1``.  Every per-iteration quantity is a slice of that rectangle (no
+    gathers), and what depends on the template alone (its normalisation, the
+    bias-projected steepest-descent images) is cached per rectangle, which
+    rarely changes between iterations.
+    """
 
     def __init__(self, template: np.ndarray, image: np.ndarray, factor: float, centre: float) -> None:
         self.T = template
@@ -86,41 +98,73 @@ class _Level:
         self.f = factor
         hgt, wid = template.shape
         self.c = centre / factor
-        ys, xs = np.mgrid[0:hgt, 0:wid].astype(np.float32)
-        self.ux, self.uy = xs - self.c, ys - self.c
+        self.ux, self.uy = _centred_axis(wid, self.c), _centred_axis(hgt, self.c)  # 1-D: column / row coordinates
         tx = cv2.Sobel(template, cv2.CV_32F, 1, 0, ksize=3, scale=1 / 8)
         ty = cv2.Sobel(template, cv2.CV_32F, 0, 1, ksize=3, scale=1 / 8)
-        # steepest-descent images of W at the identity: dW/ds = u, dW/db = I
-        self.sd = np.stack([tx * self.ux + ty * self.uy, tx, ty]).reshape(3, -1)
+        # steepest-descent images of W at the identity: dW/ds = u, dW/db = I  ([3, H, W])
+        self.sd = np.stack([tx * self.ux[None, :] + ty * self.uy[:, None], tx, ty])
         self.half = 0.5 * max(hgt, wid)
         self.size = (wid, hgt)
+        self._template_cache: dict[tuple[int, int, int, int], tuple | None] = {}
 
-    def coverage(self, a: float, b_level: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Bool mask of template pixels whose warped position lies inside the input (1 px margin)."""
+    def coverage(self, a: float, b_level: np.ndarray) -> tuple[tuple[int, int, int, int] | None, np.ndarray, np.ndarray]:
+        """``(rows y0:y1, columns x0:x1)`` of template pixels whose warped position lies inside the input (1 px
+        margin; None if none), and the warped column / row coordinates ``wx [W]``, ``wy [H]``."""
         wx = (np.float32(a) * self.ux + np.float32(b_level[0] + self.c)).astype(np.float32, copy=False)
         wy = (np.float32(a) * self.uy + np.float32(b_level[1] + self.c)).astype(np.float32, copy=False)
         w, h = self.size
-        return (wx >= 1) & (wx <= w - 2) & (wy >= 1) & (wy <= h - 2), wx, wy
+        cols = np.flatnonzero((wx >= 1) & (wx <= w - 2))
+        rows = np.flatnonzero((wy >= 1) & (wy <= h - 2))
+        if cols.size == 0 or rows.size == 0:
+            return None, wx, wy
+        return (int(rows[0]), int(rows[-1]) + 1, int(cols[0]), int(cols[-1]) + 1), wx, wy
+
+    def template_on(self, rect: tuple[int, int, int, int]) -> tuple | None:
+        """``(T normalised [N], std of T, bias-projected steepest-descent images [3, N])`` on ``rect``; None if flat."""
+        if rect not in self._template_cache:
+            y0, y1, x0, x1 = rect
+            t = np.ascontiguousarray(self.T[y0:y1, x0:x1])
+            t_n = _normalised(t)
+            if t_n is None:
+                self._template_cache[rect] = None
+            else:
+                sd = self.sd[:, y0:y1, x0:x1].reshape(3, -1)
+                t_sd = float(t.std()) + 1e-6
+                sd = (sd - sd.mean(axis=1, keepdims=True)) / np.float32(t_sd)  # project out the bias, match T's normalisation
+                self._template_cache[rect] = (t_n.ravel(), t_sd, np.ascontiguousarray(sd, dtype=np.float32))
+        return self._template_cache[rect]
 
 
 def _normalised(values: np.ndarray) -> np.ndarray | None:
-    sd = float(values.std())
+    mean, sd = cv2.meanStdDev(values)
+    sd = float(sd[0, 0])
     if not np.isfinite(sd) or sd < 1e-6:
         return None
-    return (values - values.mean()) / sd
+    return (values - np.float32(mean[0, 0])) * np.float32(1.0 / sd)
 
 
-def _residual(level: _Level, a: float, b_level: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
-    """Normalised residual ``I(W(x)) - T(x)`` on the overlap, its mask and the template there."""
-    mask, wx, wy = level.coverage(a, b_level)
-    if mask.sum() < 16:
+def _residual(level: _Level, a: float, b_level: np.ndarray) -> tuple[np.ndarray, float, np.ndarray] | None:
+    """Normalised residual ``I(W(x)) - T(x)`` on the overlap ``[N]``, the overlap share and the template's
+    bias-projected steepest-descent images there ``[3, N]``; None if too small or flat."""
+    rect, wx, wy = level.coverage(a, b_level)
+    if rect is None:
         return None
-    warped = cv2.remap(level.I, wx, wy, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-    i_n = _normalised(warped[mask])
-    t_n = _normalised(level.T[mask])
-    if i_n is None or t_n is None:
+    y0, y1, x0, x1 = rect
+    n = (y1 - y0) * (x1 - x0)
+    if n < 16:
         return None
-    return i_n - t_n, mask, level.T[mask]
+    tmpl = level.template_on(rect)
+    if tmpl is None:
+        return None
+    # the warp restricted to the rectangle: input position of rectangle pixel (i, j) = (wx[x0 + j], wy[y0 + i])
+    m = np.array([[a, 0.0, float(wx[x0])], [0.0, a, float(wy[y0])]], dtype=np.float64)
+    warped = cv2.warpAffine(level.I, m, (x1 - x0, y1 - y0), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
+                            borderMode=cv2.BORDER_REPLICATE)
+    i_n = _normalised(warped)
+    if i_n is None:
+        return None
+    t_n, _, sd = tmpl
+    return i_n.ravel() - t_n, n / float(level.T.size), sd
 
 
 def zncc_of(level: _Level, a: float, b_level: np.ndarray) -> tuple[float, float]:
@@ -128,15 +172,39 @@ def zncc_of(level: _Level, a: float, b_level: np.ndarray) -> tuple[float, float]
     res = _residual(level, a, b_level)
     if res is None:
         return float("nan"), 0.0
-    r, mask, _ = res
-    return 1.0 - 0.5 * float(np.mean(r * r)), float(mask.mean())
+    r, overlap, _ = res
+    return 1.0 - 0.5 * float(np.dot(r, r)) / r.size, overlap
+
+
+def _median(values: np.ndarray) -> float:
+    """``np.median`` of a 1-D array (the same two middle elements for an even size), without its overhead."""
+    n = values.size
+    m = n // 2
+    if n % 2:
+        return float(np.partition(values, m)[m])
+    part = np.partition(values, (m - 1, m))
+    return 0.5 * (float(part[m - 1]) + float(part[m]))
 
 
 def _huber_weights(r: np.ndarray) -> np.ndarray:
-    scale = 1.4826 * float(np.median(np.abs(r))) + 1e-6
-    k = HUBER_K * scale
     ar = np.abs(r)
-    return np.where(ar <= k, 1.0, k / np.maximum(ar, 1e-12)).astype(np.float32)
+    scale = 1.4826 * _median(ar) + 1e-6
+    k = np.float32(HUBER_K * scale)
+    return np.minimum(np.float32(1.0), k / np.maximum(ar, np.float32(1e-12)))
+
+
+def _solve3(hess: np.ndarray, grad: np.ndarray) -> np.ndarray | None:
+    """``hess^-1 grad`` for a symmetric 3 x 3 system (cofactors, float64); None if singular."""
+    (a, b, c), (_, e, f), (_, _, i) = hess.astype(np.float64).tolist()
+    g0, g1, g2 = grad.astype(np.float64).tolist()
+    c00, c01, c02 = e * i - f * f, c * f - b * i, b * f - c * e
+    det = a * c00 + b * c01 + c * c02
+    if not np.isfinite(det) or abs(det) <= 1e-300:
+        return None
+    c11, c12, c22 = a * i - c * c, b * c - a * f, a * e - b * b
+    inv = 1.0 / det
+    return np.array([(c00 * g0 + c01 * g1 + c02 * g2) * inv, (c01 * g0 + c11 * g1 + c12 * g2) * inv,
+                     (c02 * g0 + c12 * g1 + c22 * g2) * inv])
 
 
 def _iterate_level(level: _Level, a: float, b: np.ndarray, max_iter: int, cfg: LKConfig) -> tuple[float, np.ndarray, int, bool]:
@@ -146,19 +214,12 @@ def _iterate_level(level: _Level, a: float, b: np.ndarray, max_iter: int, cfg: L
         res = _residual(level, a, b_l)
         if res is None:
             return a, b, it, False
-        r, mask, t_vals = res
-        sd = level.sd[:, mask.ravel()]
-        t_sd = float(t_vals.std()) + 1e-6
-        sd = (sd - sd.mean(axis=1, keepdims=True)) / t_sd  # project out the bias, match T's normalisation
-        w = _huber_weights(r) if cfg.robust else np.ones_like(r)
-        sdw = sd * w
+        r, _, sd = res
+        sdw = sd * _huber_weights(r) if cfg.robust else sd
         hess = sdw @ sd.T
         grad = sdw @ r
-        try:
-            dp = np.linalg.solve(hess.astype(np.float64), grad.astype(np.float64))
-        except np.linalg.LinAlgError:
-            return a, b, it, False
-        if not np.isfinite(dp).all():
+        dp = _solve3(hess, grad)
+        if dp is None or not np.isfinite(dp).all():
             return a, b, it, False
         da, db = 1.0 + dp[0], dp[1:3]
         if da <= 0.1:
@@ -170,29 +231,42 @@ def _iterate_level(level: _Level, a: float, b: np.ndarray, max_iter: int, cfg: L
     return a, b, max_iter, False
 
 
-def refine(p1: np.ndarray, p2: np.ndarray, h0: np.ndarray, cfg: LKConfig = LKConfig()) -> LKResult:
-    """Refine the label ``h0`` between grey patches ``p1`` -> ``p2`` (same square size)."""
-    if p1.shape != p2.shape or p1.ndim != 2:
-        raise ValueError(f"patches must be two equal [H, W] grey images, got {p1.shape} and {p2.shape}")
-    t = p1.astype(np.float32)
-    i = p2.astype(np.float32)
-    if cfg.blur_sigma > 0:
-        t = cv2.GaussianBlur(t, (0, 0), cfg.blur_sigma)
-        i = cv2.GaussianBlur(i, (0, 0), cfg.blur_sigma)
-    centre = (p1.shape[0] - 1) / 2.0
-    pt, pi = _pyramid(t, cfg.levels), _pyramid(i, cfg.levels)
+class _Prepared:
+    """Both patches smoothed once, with their pyramid levels built on demand (shared by every start of a pair)."""
+
+    def __init__(self, p1: np.ndarray, p2: np.ndarray, blur_sigma: float) -> None:
+        if p1.shape != p2.shape or p1.ndim != 2:
+            raise ValueError(f"patches must be two equal [H, W] grey images, got {p1.shape} and {p2.shape}")
+        t = p1.astype(np.float32)
+        i = p2.astype(np.float32)
+        if blur_sigma > 0:
+            t = cv2.GaussianBlur(t, (0, 0), blur_sigma)
+            i = cv2.GaussianBlur(i, (0, 0), blur_sigma)
+        self.blur_sigma = blur_sigma
+        self.centre = (p1.shape[0] - 1) / 2.0
+        self._images = [(t, i)]
+        self._levels: dict[int, _Level] = {}
+
+    def level(self, lev: int) -> _Level:
+        if lev not in self._levels:
+            while len(self._images) <= lev:
+                t, i = self._images[-1]
+                self._images.append((cv2.pyrDown(t), cv2.pyrDown(i)))
+            t, i = self._images[lev]
+            self._levels[lev] = _Level(t, i, float(2**lev), self.centre)
+        return self._levels[lev]
+
+
+def _refine_prepared(pp: _Prepared, h0: np.ndarray, cfg: LKConfig) -> LKResult:
     a, b = label_to_pixel(h0)
     if not (np.isfinite(a) and np.isfinite(b).all()):
         return LKResult(np.full(3, np.nan), float("nan"), 0.0, 0, False, False)
     total, converged = 0, False
     iters = tuple(cfg.iterations) + (cfg.iterations[-1],) * max(0, cfg.levels - len(cfg.iterations))
-    finest = None
     for lev, n_iter in zip(range(cfg.levels - 1, -1, -1), iters):
-        level = _Level(pt[lev], pi[lev], float(2**lev), centre)
-        a, b, used, converged = _iterate_level(level, a, b, n_iter, cfg)
+        a, b, used, converged = _iterate_level(pp.level(lev), a, b, n_iter, cfg)
         total += used
-        finest = level
-    zncc, overlap = zncc_of(finest, a, b)
+    zncc, overlap = zncc_of(pp.level(0), a, b)
     ok = (
         np.isfinite(a) and np.isfinite(b).all() and np.isfinite(zncc)
         and 1 / cfg.max_zoom_ratio <= a <= cfg.max_zoom_ratio and overlap >= cfg.min_overlap
@@ -201,14 +275,20 @@ def refine(p1: np.ndarray, p2: np.ndarray, h0: np.ndarray, cfg: LKConfig = LKCon
     return LKResult(h, zncc, overlap, total, converged, bool(ok))
 
 
+def _score_prepared(pp: _Prepared, h: np.ndarray) -> tuple[float, float]:
+    if not np.isfinite(h).all():
+        return float("nan"), 0.0
+    a, b = label_to_pixel(h)
+    return zncc_of(pp.level(0), a, b)
+
+
+def refine(p1: np.ndarray, p2: np.ndarray, h0: np.ndarray, cfg: LKConfig = LKConfig()) -> LKResult:
+    """Refine the label ``h0`` between grey patches ``p1`` -> ``p2`` (same square size)."""
+    return _refine_prepared(_Prepared(p1, p2, cfg.blur_sigma), h0, cfg)
+
+
 def alignment_score(p1: np.ndarray, p2: np.ndarray, h: np.ndarray, blur_sigma: float = 1.0) -> tuple[float, float]:
     """``(ZNCC, overlap)`` of ``p1`` and ``p2`` under the label ``h`` (finest level, same pre-smoothing as :func:`refine`)."""
     if not np.isfinite(h).all():
         return float("nan"), 0.0
-    t = p1.astype(np.float32)
-    i = p2.astype(np.float32)
-    if blur_sigma > 0:
-        t = cv2.GaussianBlur(t, (0, 0), blur_sigma)
-        i = cv2.GaussianBlur(i, (0, 0), blur_sigma)
-    a, b = label_to_pixel(h)
-    return zncc_of(_Level(t, i, 1.0, (p1.shape[0] - 1) / 2.0), a, b)
+    return _score_prepared(_Prepared(p1, p2, blur_sigma), h)
