@@ -101,6 +101,9 @@ def _resolve(name_or_path: str) -> tuple[str, dict, str]:
             raise CheckpointError(f"{name_or_path} needs its config.json beside it (arch, size, warps, grey)")
         return name_or_path, _read_config(cfg_path), os.path.basename(name_or_path)
     known = ", ".join(p["name"] for p in Estimator.list_pretrained()) or "none installed"
+    if os.path.isfile(name_or_path):
+        raise CheckpointError(f"{name_or_path} is not a model: give a shipped name ({known}), a run folder or a "
+                              ".safetensors file with its config.json beside it")
     raise CheckpointError(f"no pretrained model or path {name_or_path!r}; shipped models: {known}")
 
 

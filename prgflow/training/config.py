@@ -120,7 +120,7 @@ _RULES: dict[str, tuple[Callable[[Any], bool], str]] = {
     "weight_decay": (lambda v: 0 <= v <= 1, "0 (none) or a positive number up to 1, e.g. 0.0001"),
     "grad_clip": (lambda v: v >= 0, "0 (off) or a positive gradient norm"),
     "block_loss_weight": (lambda v: v >= 0, "a non-negative weight"),
-    "da_strength": (lambda v: v >= 0, "0 (no augmentation) or a positive strength, 1 = the paper's"),
+    "da_strength": (lambda v: 0 <= v <= 3, "0 (no augmentation) up to 3 (1 = the paper's DA ranges, 3 = three times them)"),
     "max_minutes": (lambda v: v >= 0, "0 (no budget) or a number of minutes"),
     "ema_decay": (lambda v: 0 <= v < 1, "0 (off) or a decay in (0, 1), e.g. 0.999"),
     "out_dir": (lambda v: bool(v.strip()), "a run folder"),

@@ -279,6 +279,7 @@ CASES = [
     Case("est-model-config-list", "estimate", (*E, *M), with_model(TEX, config=["arch", "vanilla"]), match=r"config\.json holds a JSON list"),
     Case("est-model-config-no-arch", "estimate", (*E, *M), with_model(TEX, config={"size": "small", "warps": "Tx1,Sx1"}), match=r"lacks 'arch'"),
     Case("est-model-last-no-weights", "estimate", (*E, *M), with_model(TEX, last={"step": 3}), match=r"last\.json lacks 'weights'"),
+    Case("est-model-is-an-image", "estimate", (*E, "--model", "{tmp}/a.png"), TEX, match=r"a\.png is not a model"),
     Case("est-model-empty-folder", "estimate", (*E, *M), with_model(TEX, weights=False),
          match=r"holds no model\.safetensors, best\.safetensors or last\.json"),
     # results: strict JSON, a known shift, and no confidence without texture

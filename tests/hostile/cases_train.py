@@ -360,6 +360,7 @@ CASES = [
           ("lr-above-one", "lr", 5, r"lr: 5 is out of range; give a positive learning rate up to 1"),
           ("lr-overflows-float32", "lr", 1e300, r"lr: 1e\+300 is out of range"),
           ("weight-decay-huge", "weight_decay", 1e300, r"weight_decay: 1e\+300 is out of range"),
+          ("da-strength-huge", "da_strength", 1e300, r"da_strength: 1e\+300 is out of range"),
           ("gamma-zoom-folds", "gamma", [1.0, 0.2, 0.2], r"gamma: gamma \[1\.0, 0\.2, 0\.2\] is out of range: s must be < 1"),
           ("gamma-shift-leaves-crop", "gamma", [0.2, 3.0, 0.2], r"gamma: .* is out of range.*tx, ty <= 1"),
           ("source-procedural-negative", "source", "procedural:-3", r"'procedural:-3': N must be a positive whole number"),
