@@ -121,3 +121,14 @@ def test_int_list_and_check_outputs_name_the_option(tmp_path):
         check_outputs(args, files=("json", "markdown"))
     check_outputs(argparse.Namespace(json=str(tmp_path / "a.json"), out=str(tmp_path / "new")), files=("json",), dirs=("out",))
     assert not (tmp_path / "new").exists()  # checking creates nothing
+
+
+@pytest.mark.skipif(not __import__("os").path.exists("/dev/full"), reason="needs /dev/full (a device that is always full)")
+def test_standard_output_that_cannot_be_written_is_one_line():
+    with open("/dev/full", "w") as full:
+        out = subprocess.run([sys.executable, "-m", "prgflow", "models"], stdout=full,
+                             stderr=subprocess.PIPE, text=True, timeout=120)
+    lines = [ln for ln in out.stderr.splitlines() if ln.strip()]
+    assert out.returncode == 1, out.stderr
+    assert lines == [lines[-1]] and "cannot write to standard output" in lines[-1], out.stderr
+    assert "Traceback" not in out.stderr

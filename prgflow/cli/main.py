@@ -122,17 +122,18 @@ def main(argv: list[str] | None = None) -> int:
     top_level = argv[: argv.index(command)] if command is not None else argv
     verbose = "-v" in top_level or "--verbose" in top_level
     try:
-        parser = build_parser(command if command in SUBCOMMANDS else None)
-        args = parser.parse_args(argv)
-        if getattr(args, "benchmark", None):  # `prgflow bench speed: error: ...` names the sub-benchmark too
-            command = f"{command} {args.benchmark}"
-        logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING, format="%(levelname)s %(message)s")
-        if not getattr(args, "func", None):
-            parser.print_usage(sys.stderr)
-            print(f"prgflow: error: give a COMMAND, one of: {', '.join(SUBCOMMANDS)} (prgflow --help says what each does)",
-                  file=sys.stderr)
-            return EXIT_USAGE
         with guarded_stdout():
+            parser = build_parser(command if command in SUBCOMMANDS else None)
+            args = parser.parse_args(argv)
+            if getattr(args, "benchmark", None):  # `prgflow bench speed: error: ...` names the sub-benchmark too
+                command = f"{command} {args.benchmark}"
+            logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
+                                format="%(levelname)s %(message)s")
+            if not getattr(args, "func", None):
+                parser.print_usage(sys.stderr)
+                print(f"prgflow: error: give a COMMAND, one of: {', '.join(SUBCOMMANDS)} "
+                      "(prgflow --help says what each does)", file=sys.stderr)
+                return EXIT_USAGE
             return int(args.func(args) or 0)
     except SystemExit as done:  # argparse's --help / --version / usage error (already printed), or a command's exit
         return exit_status(done)
@@ -219,9 +220,11 @@ def guarded_stdout():
     sys.stdout = _GuardedStream(original)
     try:
         yield
-        sys.stdout.flush()
     finally:
-        sys.stdout = original
+        try:
+            sys.stdout.flush()  # what the body printed last is written now, inside the guard
+        finally:
+            sys.stdout = original
 
 
 def _optional_packages() -> set[str]:

@@ -326,6 +326,7 @@ CASES: list[Case] = [
     err("bench-confidence-no-estimator", ["bench", "confidence", "--estimators", ",", "--n", "2"], r"--estimators: no name"),
     err("bench-confidence-n-zero", ["bench", "confidence", "--n", "0"], r"--n"),
     err("bench-confidence-good-px-inf", ["bench", "confidence", "--good-px", "inf"], r"--good-px"),
+    err("bench-confidence-png-suffix", ["bench", "confidence", "--png", "{tmp}/plot.txt", "--n", "2"], r"--png .*plot\.txt: a plot is written as"),
     err("bench-confidence-calibration-under-file", ["bench", "confidence", "--write-calibration", "f/c.json"],
         r"--write-calibration", a_file),
     err("bench-confidence-png-folder", ["bench", "confidence", "--png", "{tmp}"], r"--png .*folder"),
