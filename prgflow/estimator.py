@@ -32,12 +32,12 @@ from prgflow.estimators.patches import patch_values as _patch_values  # noqa: F4
 from prgflow.metrics import TRUE_TRANS_PX
 from prgflow.models import ModelSpec, create_model_from_spec
 from prgflow.models.budget import Widths
-from prgflow.models.weights import last_weights, load_weights, read_json_mapping
+from prgflow.models.weights import MODEL_KEYS, last_weights, load_weights, read_json_mapping
 
 PRETRAINED_DIR = os.path.join(os.path.dirname(__file__), "pretrained")
 
 
-CONFIG_KEYS = ("arch", "size", "warps")  # what a model's config.json must name
+CONFIG_KEYS = MODEL_KEYS  # what a model's config.json must name
 
 
 def _read_eval(path: str) -> list:

@@ -194,17 +194,16 @@ class _GuardedStream:
         self._stream = stream
 
     def write(self, text: str) -> int:
-        try:
-            return self._stream.write(text)
-        except BrokenPipeError:
-            raise
-        except OSError as err:
-            raise StdoutWriteError(err.errno, err.strerror) from None
+        return self._guarded(self._stream.write, text)
 
     def flush(self) -> None:
+        self._guarded(self._stream.flush)
+
+    @staticmethod
+    def _guarded(call, *args):
         try:
-            self._stream.flush()
-        except BrokenPipeError:
+            return call(*args)
+        except BrokenPipeError:  # the reader left: handled apart (exit 141, quietly)
             raise
         except OSError as err:
             raise StdoutWriteError(err.errno, err.strerror) from None
