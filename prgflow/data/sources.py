@@ -9,6 +9,7 @@ missing folder is a :class:`~prgflow.errors.DataError`.
 Spec strings (``build_source``)::
 
     embedded:train | embedded:test | embedded:all
+    debian-photos:train|val|all[:ROOT]  photographs Debian packages install (prgflow.data.debian_photos)
     procedural[:N]                      N virtual images (default 100000)
     procedural-val[:N]                  a disjoint seed range, for validation
     folder:PATH                         every image below PATH, recursively
@@ -26,6 +27,7 @@ from typing import Protocol
 import cv2
 import numpy as np
 
+from prgflow.data.debian_photos import debian_photos_source
 from prgflow.data.embedded import embedded_photo_paths
 from prgflow.data.procedural import procedural_image
 from prgflow.errors import DataError
@@ -224,6 +226,9 @@ def build_source(spec: str, min_side: int = 300):
     kind, _, rest = spec.partition(":")
     if kind == "embedded":
         return embedded_source(rest or "train", min_side)
+    if kind == "debian-photos":
+        split, _, root = rest.partition(":")
+        return debian_photos_source(split or "train", root or "/", min_side=min_side)
     if kind == "procedural":
         return ProceduralSource(count=_count(spec, rest, 100_000))
     if kind == "procedural-val":
@@ -236,5 +241,5 @@ def build_source(spec: str, min_side: int = 300):
     if os.path.isdir(spec):
         return folder_source(spec, min_side)
     raise DataError(
-        f"unknown image source {spec!r}; use embedded:train|test, procedural[:N], folder:PATH, coco:PATH[:SPLIT], or A+B"
+        f"unknown image source {spec!r}; use embedded:train|test, debian-photos:train|val, procedural[:N], folder:PATH, coco:PATH[:SPLIT], or A+B"
     )

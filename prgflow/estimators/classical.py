@@ -68,5 +68,13 @@ class PairBaseline(Baseline):
         self.estimator = estimator
         self.card = BaselineCard(estimator.name, "", estimator.card.description)
 
+    def estimate(self, p1: np.ndarray, p2: np.ndarray) -> np.ndarray:
+        """As :meth:`Baseline.estimate`; an estimator that uses colour (``card.grey`` False) gets the patches as
+        given, the others their grey version."""
+        if self.estimator.card.grey:
+            return super().estimate(p1, p2)
+        out = np.asarray(self.estimator.estimate(np.asarray(p1)[None], np.asarray(p2)[None]), np.float64).reshape(3)
+        return out if np.isfinite(out).all() else np.full(3, np.nan)
+
     def estimate_grey(self, g1: np.ndarray, g2: np.ndarray) -> np.ndarray:
         return np.asarray(self.estimator.estimate(g1[None], g2[None]), np.float64).reshape(3)

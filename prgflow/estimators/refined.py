@@ -2,7 +2,7 @@
 
 Wraps :class:`prgflow.refinement.hybrid.RefinedEstimator` unchanged: the
 inner estimator gives the start, inverse-compositional Lucas-Kanade polishes
-it, restarts (Fourier-Mellin, the identity, zooms) rescue a wrong basin.
+it, a global ZNCC search over zooms and shifts rescues a start outside its basin.
 """
 
 from __future__ import annotations
@@ -32,11 +32,16 @@ class RefinedPairEstimator:
         self.inner = RefinedEstimator(obj, card.name, batched, config or HybridConfig())
 
     def estimate_with_zncc(self, p1: np.ndarray, p2: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """``(h [N, 3], zncc [N], g1, g2)``: the refined labels, the ZNCC of the aligned patches, the grey patches."""
+        """``(h [N, 3], zncc [N], v1, v2)``: the refined labels, the ZNCC of the aligned patches and the patches
+        that were aligned (the refinement's alignment channel, uint8 ``[N, 128, 128]``)."""
+        from prgflow.refinement.hybrid import alignment_patches
+
         a, b = flat_pair(p1, p2)
+        u1, u2 = (np.round(x * 255.0).astype(np.uint8) for x in (a, b))
         g1, g2 = grey_uint8(a), grey_uint8(b)
-        res = self.inner.estimate_with_score(g1, g2)
-        return res.h, res.zncc, g1, g2
+        res = self.inner.estimate_with_score(u1, u2)
+        v1, v2 = alignment_patches(u1, u2, self.inner.config.align_channel, (g1, g2))
+        return res.h, res.zncc, v1, v2
 
     def estimate_with_score(self, p1: np.ndarray, p2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``(h [N, 3], confidence [N])``: the calibrated confidence of :mod:`prgflow.refinement.confidence`
@@ -56,9 +61,12 @@ class RefinedPairEstimator:
 
 
 def refined_card(name: str, inner: EstimatorCard, config) -> EstimatorCard:
+    from prgflow.refinement.hybrid import describe_channel, describe_rescue
+
     lk = config.lk
     what = (f"{inner.description}; refined by inverse-compositional Lucas-Kanade on the pseudo-similarity "
-            f"(pyramid of {lk.levels}, Huber weights, gain/bias projected out); restarts from "
-            f"{', '.join(config.restarts)} below ZNCC {config.accept_zncc}")
-    return EstimatorCard(name, "refined", what, parts=(*inner.parts, "lucas-kanade"), resolution=128, grey=True,
+            f"(pyramid of {lk.levels}, Huber weights, gain/bias projected out) on {describe_channel(config)}; "
+            f"{describe_rescue(config)} below ZNCC {config.accept_zncc}")
+    return EstimatorCard(name, "refined", what, parts=(*inner.parts, "lucas-kanade"), resolution=128, grey=False,
                          trained=inner.trained, blank=inner.blank, requires=inner.requires)
+

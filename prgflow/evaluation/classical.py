@@ -106,7 +106,7 @@ def run_classical(cfg: ClassicalBenchConfig) -> list[BenchRow]:
     for gamma in cfg.gammas:
         for da in (False, True):
             fs = frozen_set(f"{gamma}-{'da' if da else 'clean'}", cfg.n, cfg.source, cfg.seed)
-            p1, p2 = fs.inputs(grey=True)
+            p1, p2 = fs.p1, fs.p2  # RGB: each method converts as it does everywhere (luma; a refinement max(R, G, B))
             ident = summarize(np.zeros_like(fs.labels), fs.labels, cfg.failure_threshold_px)
             for method in cfg.methods:
                 pred, ms, ms_wall = predict_set(method, p1, p2)

@@ -80,7 +80,7 @@ def _evaluate_refined_estimator(refined, sets, n: int, source: str, per_image: b
     rows = []
     for name in sets:
         fs = frozen_set(name, n, source)
-        g1, g2 = fs.inputs(True)
+        g1, g2 = fs.p1, fs.p2  # the inner network converts to luma; the refinement aligns on its own channel
         t0 = time.perf_counter()
         preds, starts = [], []
         for lo in tqdm(range(0, len(fs), 64), desc=f"{refined.name} {name}", unit="batch", leave=False):

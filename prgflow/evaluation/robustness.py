@@ -324,12 +324,13 @@ Predictor = Callable[[str, FrozenSet], tuple[np.ndarray, float, float]]
 
 
 def predict_frozen(method: str, fs: FrozenSet) -> tuple[np.ndarray, float, float]:
-    """Predictions ``[N, 3]``, CPU and wall ms per pair of one method on grey pairs, one thread, one pair a call
-    (:func:`prgflow.evaluation.classical.predict_set`: networks and ``NAME+lk`` included)."""
+    """Predictions ``[N, 3]``, CPU and wall ms per pair of one method, one thread, one pair a call
+    (:func:`prgflow.evaluation.classical.predict_set`: networks and ``NAME+lk`` included). Each method gets the
+    set's own pixels (RGB, or grey under camera noise) and converts them as it does everywhere: the classical
+    methods and the networks to luma, a refinement aligns on max(R, G, B)."""
     from prgflow.evaluation.classical import predict_set
 
-    g1, g2 = fs.inputs(grey=True)
-    return predict_set(method, g1, g2)
+    return predict_set(method, fs.p1, fs.p2)
 
 
 def inner_of(method: str) -> str | None:
