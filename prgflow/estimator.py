@@ -222,18 +222,22 @@ class Estimator:
         """
         from prgflow.refinement import RefinedEstimator, alignment_score, load_calibration
         from prgflow.refinement.confidence import certifiability_batch, confidence_from_zncc
+        from prgflow.refinement.hybrid import HybridConfig, alignment_patches
 
         a, b = _checked_pair(p1, p2)
         a, b = a.reshape(-1, *a.shape[-3:]), b.reshape(-1, *b.shape[-3:])
-        g1, g2 = _grey_uint8(a), _grey_uint8(b)  # what the refinement and the score see
+        u1, u2 = (np.round(x * 255.0).astype(np.uint8) for x in (a, b))
+        g1, g2 = _grey_uint8(a), _grey_uint8(b)
+        cfg = HybridConfig()
+        v1, v2 = alignment_patches(u1, u2, cfg.align_channel, (g1, g2))  # what the refinement and the score see
         if refine:
-            res = RefinedEstimator(self, self.name + "+lk", batched=True).estimate_with_score(g1, g2)
+            res = RefinedEstimator(self, self.name + "+lk", batched=True, config=cfg).estimate_with_score(u1, u2)
             h, zncc = res.h, res.zncc
         else:
             h = self.estimate(a, b).reshape(-1, 3)  # the network's own input path (float luma)
-            zncc = np.array([alignment_score(x, y, hk)[0] for x, y, hk in zip(g1, g2, h)])
+            zncc = np.array([alignment_score(x, y, hk)[0] for x, y, hk in zip(v1, v2, h)])
         cal = load_calibration()
-        return h, confidence_from_zncc(zncc, cal, certifiability_batch(g1, g2, h, cal))
+        return h, confidence_from_zncc(zncc, cal, certifiability_batch(v1, v2, h, cal))
 
     def _match_channels(self, x: np.ndarray) -> np.ndarray:
         return match_channels(x, self.grey)  # ITU-R 601 luma, as in training

@@ -11,6 +11,7 @@ JSON is strict: NaN and infinities (which JSON has no word for) are written as
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 import os
@@ -147,3 +148,12 @@ def _can_create_in(directory: str) -> bool:
     except OSError:
         pass
     return True
+
+
+def sha256_file(path: str) -> str:
+    """The SHA-256 of a file's bytes, hex, read in 1 MiB blocks."""
+    digest = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()

@@ -15,7 +15,17 @@ import argparse
 import importlib
 import platform
 
-from prgflow.cli.options import check_names, check_outputs, check_plot_path, name_list, nonneg_int, positive_float, positive_int
+from prgflow.cli.options import (
+    add_json_option,
+    check_names,
+    check_outputs,
+    check_plot_path,
+    name_list,
+    nonneg_int,
+    positive_float,
+    positive_int,
+    write_json_result,
+)
 from prgflow.errors import InputError
 
 SUB_BENCHMARKS: dict[str, str] = {
@@ -40,7 +50,7 @@ def _classical(args: argparse.Namespace) -> int:
 
     from prgflow.baselines import list_baselines
     from prgflow.evaluation.classical import ClassicalBenchConfig, run_classical
-    from prgflow.evaluation.tables import trad_methods_markdown, write_markdown, write_rows_json
+    from prgflow.evaluation.tables import rows_to_json, trad_methods_markdown, write_markdown
 
     check_outputs(args, files=("json", "markdown"))
     methods = name_list(args.methods) if args.methods.strip() else tuple(list_baselines())
@@ -58,8 +68,7 @@ def _classical(args: argparse.Namespace) -> int:
     print(text)
     if args.markdown:
         write_markdown(args.markdown, text)
-    if args.json:
-        write_rows_json(args.json, rows)
+    write_json_result(args.json, rows_to_json(rows))
     return 0
 
 
@@ -70,7 +79,7 @@ def add_classical(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--gammas", default="gamma1,gamma2", help="comma-separated: gamma1,gamma2")
     p.add_argument("--source", default="embedded:test", help="image source of the frozen sets")
     p.add_argument("--seed", type=nonneg_int, default=2020)
-    p.add_argument("--json", metavar="PATH", help="write the rows as JSON")
+    add_json_option(p, "the rows")
     p.add_argument("--markdown", metavar="PATH", help="write the table as Markdown")
     p.add_argument("--machine", default="", help="machine description for the table header")
     p.set_defaults(func=_classical)
@@ -78,7 +87,6 @@ def add_classical(sub: argparse._SubParsersAction) -> None:
 
 def _pairs(args: argparse.Namespace) -> int:
     from prgflow.evaluation.pair_throughput import ThroughputConfig, measure_all
-    from prgflow.io_utils import write_json_atomic
 
     check_outputs(args, files=("json",))
     cfg = ThroughputConfig(source=args.source, seconds=args.seconds, batch_size=args.batch_size, refresh_every=args.refresh_every)
@@ -87,8 +95,7 @@ def _pairs(args: argparse.Namespace) -> int:
     print(f"{'input':6} {'DA':4} {'pairs/s':>9}")
     for r in rows:
         print(f"{'grey' if r.grey else 'RGB':6} {'yes' if r.da else 'no':4} {r.pairs_per_s:9.0f}")
-    if args.json:
-        write_json_atomic(args.json, [r.as_dict() for r in rows])
+    write_json_result(args.json, [r.as_dict() for r in rows])
     return 0
 
 
@@ -100,7 +107,7 @@ def add_pairs(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seconds", type=positive_float, default=2.0, help="timed seconds per variant")
     p.add_argument("--batch-size", type=positive_int, default=64)
     p.add_argument("--refresh-every", type=positive_int, default=StreamConfig.refresh_every, help="pairs between image-bank refreshes")
-    p.add_argument("--json", metavar="PATH", help="write the rows as JSON")
+    add_json_option(p, "the rows")
     p.set_defaults(func=_pairs)
 
 
@@ -132,8 +139,7 @@ def _confidence(args: argparse.Namespace) -> int:
         print(f"calibration written to {args.write_calibration}")
     if args.png:
         plot_reliability(doc, args.png)
-    if args.json:
-        write_json_atomic(args.json, doc)
+    write_json_result(args.json, doc)
     return 0
 
 
@@ -145,7 +151,7 @@ def add_confidence(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--good-px", type=positive_float, default=2.0, help="a pair is good when E_scale + E_trans <= this (paper px)")
     p.add_argument("--write-calibration", metavar="PATH", help="save the fitted coefficients (the shipped file: prgflow/refinement/confidence.json)")
     p.add_argument("--png", metavar="PATH", help="reliability plot")
-    p.add_argument("--json", metavar="PATH", help="everything, incl. per-pair scores")
+    add_json_option(p, "everything (calibration, per-set results, per-pair scores)")
     p.add_argument("--machine", default="")
     p.set_defaults(func=_confidence)
 

@@ -6,7 +6,7 @@ import argparse
 import shlex
 import sys
 
-from prgflow.cli.options import check_names, check_outputs, name_list, nonneg_int, positive_int
+from prgflow.cli.options import add_json_option, check_names, check_outputs, name_list, nonneg_int, positive_int, write_json_result
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -19,7 +19,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--threads", type=nonneg_int, default=0, help="runtime threads (0: all cores)")
     p.add_argument("--workdir", default="", help="folder for the exported graphs (default: a fresh temporary one)")
     p.add_argument("--markdown", metavar="PATH", default="")
-    p.add_argument("--json", metavar="PATH", default="")
+    add_json_option(p, "the model, machine, command and rows")
     p.set_defaults(func=run)
 
 
@@ -31,7 +31,7 @@ def run(args: argparse.Namespace) -> int:
     from prgflow.deploy.runtime_accuracy import runtime_accuracy, runtime_accuracy_markdown
     from prgflow.deploy.runtimes import RUNTIMES, RuntimeConfig
     from prgflow.deploy.speed import machine_name
-    from prgflow.io_utils import write_json_atomic, write_text_atomic
+    from prgflow.io_utils import write_text_atomic
 
     check_outputs(args, files=("markdown", "json"), dirs=("workdir",))
     names = name_list(args.runtimes)
@@ -50,6 +50,5 @@ def run(args: argparse.Namespace) -> int:
     print(text)
     if args.markdown:
         write_text_atomic(args.markdown, text)
-    if args.json:
-        write_json_atomic(args.json, {"model": model.name, "machine": machine, "command": command, "rows": rows})
+    write_json_result(args.json, {"model": model.name, "machine": machine, "command": command, "rows": rows})
     return 0

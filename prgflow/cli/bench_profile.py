@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from prgflow.cli.options import check_names, check_outputs, name_list, positive_int
+from prgflow.cli.options import add_json_option, check_names, check_outputs, name_list, positive_int, write_json_result
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -17,7 +17,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--runs", type=positive_int, default=300, help="profiled calls (default 300)")
     p.add_argument("--workdir", default="", help="folder for the exported graphs (default: a fresh temporary one)")
     p.add_argument("--markdown", metavar="PATH", default="", help="also write the tables here")
-    p.add_argument("--json", metavar="PATH", default="")
+    add_json_option(p, "the profiles (per-operator rows of each runtime)")
     p.set_defaults(func=run)
 
 
@@ -26,7 +26,7 @@ def run(args: argparse.Namespace) -> int:
     from prgflow.deploy.profile import PROFILERS, profile_markdown
     from prgflow.deploy.runtimes import RuntimeConfig, fp32_onnx, int8_onnx
     from prgflow.deploy.speed import machine_name
-    from prgflow.io_utils import write_json_atomic, write_text_atomic
+    from prgflow.io_utils import write_text_atomic
 
     check_outputs(args, files=("markdown", "json"), dirs=("workdir",))
     names = name_list(args.runtimes)
@@ -46,6 +46,5 @@ def run(args: argparse.Namespace) -> int:
     print(text)
     if args.markdown:
         write_text_atomic(args.markdown, text)
-    if args.json:
-        write_json_atomic(args.json, doc)
+    write_json_result(args.json, doc)
     return 0

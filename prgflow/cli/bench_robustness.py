@@ -5,7 +5,8 @@ clean, under DA and under camera noise, with a severity sweep (:mod:`prgflow.eva
         --severity 0,0.5,1,1.5 --camera-noise --n 200 --json R.json --md R.md --plot R.png
 
 With ``--json`` the file doubles as a cache: each finished (method, set, severity) row is saved at once, and a
-rerun of the same ``--n``/``--source``/``--seed`` reuses it (``--fresh`` ignores it).
+rerun of the same ``--n``/``--source``/``--seed`` reuses it (``--fresh`` ignores it).  ``--json -`` (standard
+output) keeps no cache.
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ PERTURBATION_AXIS = {"da": "severity k: k x the paper's DA ranges", "camera": "s
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
-    from prgflow.cli.options import nonneg_int, positive_float, positive_int
+    from prgflow.cli.options import add_json_option, nonneg_int, positive_float, positive_int
     from prgflow.data.frozen import ALL_SET_NAMES, DEFAULT_N, DEFAULT_SEED
     from prgflow.evaluation.robustness import BASIN_PX, COMPONENT_THRESHOLD_PX, DEFAULT_BASELINES, MAX_SEVERITY
 
@@ -47,7 +48,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help=f"a start is inside the refinement's basin when both errors are within this (default {BASIN_PX:g}, docs/robustness.md)")
     p.add_argument("--measure-basin", action="store_true",
                    help="also measure the Lucas-Kanade basin on the first <= 80 gamma1-clean pairs (into the JSON and the report)")
-    p.add_argument("--json", metavar="PATH", default="", help="all rows (and the cache of a resumable run)")
+    add_json_option(p, "all rows (a file is also the cache of a resumable run)")
     p.add_argument("--md", metavar="PATH", default="", help="the tables as Markdown")
     p.add_argument("--plot", metavar="PATH", default="", help="PNG: failure rate against severity, one line per method")
     p.add_argument("--fresh", action="store_true", help="ignore the rows already in --json")
@@ -155,13 +156,15 @@ def _command() -> str:
 def run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
+    from prgflow.cli.options import STDOUT, write_json_result
     from prgflow.evaluation.robustness import curves, run_robustness
     from prgflow.io_utils import write_json_atomic, write_text_atomic
 
     cfg = build_config(args)
     check_output_paths(args)
     cfg = replace(cfg, methods=check_methods_of(args))
-    cache, old = load_cache(args.json, cfg.fingerprint(), args.fresh)
+    cache_file = "" if args.json == STDOUT else args.json  # standard output is no cache
+    cache, old = load_cache(cache_file, cfg.fingerprint(), args.fresh)
     doc = {"fingerprint": cfg.fingerprint(), "config": {**cfg.__dict__}, "machine": _machine(args), "command": _command()}
     if args.measure_basin:
         doc["basin_curve"] = _measure_basin(cfg)
@@ -172,8 +175,8 @@ def run(args: argparse.Namespace) -> int:
 
     def save(row: dict) -> None:
         cache[row["key"]] = row
-        if args.json:
-            write_json_atomic(args.json, {**doc, "rows": list(cache.values())})
+        if cache_file:
+            write_json_atomic(cache_file, {**doc, "rows": list(cache.values())})
 
     rows = run_robustness(cfg, cached=cache, on_row=save, progress=lambda it, **kw: tqdm(it, **kw))
     doc["curves"] = [c.as_dict() for c in curves(rows)]
@@ -181,7 +184,7 @@ def run(args: argparse.Namespace) -> int:
     print(text)
     if args.json:
         keys = {r["key"] for r in rows}
-        write_json_atomic(args.json, {**doc, "rows": rows + [r for k, r in cache.items() if k not in keys]})
+        write_json_result(args.json, {**doc, "rows": rows + [r for k, r in cache.items() if k not in keys]})
     if args.md:
         write_text_atomic(args.md, text)
     if args.plot:

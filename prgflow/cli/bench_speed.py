@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 
 from prgflow.cli.options import (
+    add_json_option,
     check_input_file,
     check_names,
     check_outputs,
@@ -13,6 +14,7 @@ from prgflow.cli.options import (
     name_list,
     positive_float,
     positive_int,
+    write_json_result,
 )
 from prgflow.errors import DataError, InputError
 
@@ -37,7 +39,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--repeats", type=positive_int, default=7, help="timed rounds per row (default 7)")
     p.add_argument("--round-s", type=positive_float, default=0.15, help="seconds per timed round (default 0.15)")
     p.add_argument("--sweeps", metavar="PNG", default="", help="also run the VanillaNet1 PSx1 width/depth sweeps, plot here")
-    p.add_argument("--json", metavar="PATH", default="")
+    add_json_option(p, "the machine, command and rows (and the sweeps)")
     p.add_argument("--csv", metavar="PATH", default="")
     p.add_argument("--workdir", default="", help="folder for exported graphs; existing ones are reused (default: a fresh temporary one)")
     p.add_argument("--markdown", metavar="PATH", default="", help="write the rows as a Markdown table")
@@ -53,7 +55,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from prgflow.deploy.speed import SpeedConfig, machine_name, rows_to_csv, rows_to_markdown, run_speed
-    from prgflow.io_utils import write_json_atomic, write_text_atomic
+    from prgflow.io_utils import write_text_atomic
 
     check_outputs(args, files=("json", "csv", "markdown", "sweeps"), dirs=("workdir",))
     if args.sweeps:
@@ -64,6 +66,7 @@ def run(args: argparse.Namespace) -> int:
         print(text)
         if args.markdown:
             write_text_atomic(args.markdown, text)
+        write_json_result(args.json, doc)
         return 0
 
     cfg = _speed_config(args)
@@ -94,8 +97,7 @@ def run(args: argparse.Namespace) -> int:
         plot_sweeps(sw, args.sweeps)
         doc["sweeps"] = sw
         print(f"sweeps: {len(sw)} points, plot {args.sweeps}")
-    if args.json:
-        write_json_atomic(args.json, doc)
+    write_json_result(args.json, doc)
     if args.markdown:
         write_text_atomic(args.markdown, rows_to_markdown(rows, cfg.machine))
     if args.csv:

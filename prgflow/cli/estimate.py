@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import argparse
+import os
 
+from prgflow.cli.options import STDOUT, add_json_option, write_json_result
+from prgflow.errors import InputError
 from prgflow.estimation_images import FIT_MODES, estimate_images
-from prgflow.io_utils import dumps_strict
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -24,19 +26,28 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--fit", choices=FIT_MODES, default="crop")
     p.add_argument("--device", default=None, help="cpu, cuda, cuda:N or mps (default: cuda when available, else cpu)")
     p.add_argument("--refine", action="store_true", help="polish the network's estimate with Lucas-Kanade (sub-pixel on textured images)")
-    p.add_argument("--json", action="store_true", help="print one JSON object")
+    add_json_option(p, "the estimate (s, tx, ty, their pixels, confidence, model)")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
+    _check_json_is_no_image(args)
     res = estimate_images(args.image1, args.image2, model=args.model, fit=args.fit, device=args.device, refine=args.refine)
-    if args.json:
-        print(dumps_strict(res))
-    else:
-        print(f"model {res['model']}  (fit: {res['fit']}, patch from {res['patch_source_px']} px)")
-        print(f"  s  = {res['s']:+.5f}   zoom x{1 + res['s']:.4f}")
-        print(f"  tx = {res['tx']:+.5f}   {res['tx_px']:+.2f} px (image 1 content moved right)")
-        print(f"  ty = {res['ty']:+.5f}   {res['ty_px']:+.2f} px (moved down)")
-        print(f"  confidence {res['confidence']:.2f}  (calibrated P(error <= 2 paper px), lowered when the patches "
-              "lack the texture to confirm it; below 0.5 = do not trust)")
+    print(f"model {res['model']}  (fit: {res['fit']}, patch from {res['patch_source_px']} px)")
+    print(f"  s  = {res['s']:+.5f}   zoom x{1 + res['s']:.4f}")
+    print(f"  tx = {res['tx']:+.5f}   {res['tx_px']:+.2f} px (image 1 content moved right)")
+    print(f"  ty = {res['ty']:+.5f}   {res['ty_px']:+.2f} px (moved down)")
+    print(f"  confidence {res['confidence']:.2f}  (calibrated P(error <= 2 paper px), lowered when the patches "
+          "lack the texture to confirm it; below 0.5 = do not trust)")
+    write_json_result(args.json, res)
     return 0
+
+
+def _check_json_is_no_image(args: argparse.Namespace) -> None:
+    """``--json`` once was a bare flag: ``estimate --json a.png b.png c.png`` must not write over ``a.png``."""
+    if not args.json or args.json == STDOUT:
+        return
+    for image in (args.image1, args.image2):
+        if image and os.path.exists(image) and os.path.exists(args.json) and os.path.samefile(image, args.json):
+            raise InputError(f"--json {args.json}: is one of the input images; give the JSON its own file (or --json - "
+                             "for standard output)")

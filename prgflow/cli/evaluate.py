@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from prgflow.cli.options import check_outputs, positive_int
+from prgflow.cli.options import add_json_option, check_outputs, positive_int, write_json_result
 from prgflow.data.frozen import ALL_SET_NAMES, DEFAULT_N, SET_NAMES
 
 
@@ -19,17 +19,15 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="frozen sets (default: the paper's four; flight-clean/flight-da: flight-like motion, almost no zoom)")
     p.add_argument("--per-image", action="store_true",
                    help="also split each set's errors by the source image its pairs were cut from")
-    p.add_argument("--json", metavar="PATH", help="write rows as JSON")
+    add_json_option(p, "the rows")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     from prgflow.evaluation.report import evaluate_named_model, format_eval_table
-    from prgflow.io_utils import write_json_atomic
 
     check_outputs(args, files=("json",))
     rows = evaluate_named_model(args.model, sets=args.sets, n=args.n, source=args.source, per_image=args.per_image)
     print(format_eval_table(rows))
-    if args.json:
-        write_json_atomic(args.json, rows)
+    write_json_result(args.json, rows)
     return 0

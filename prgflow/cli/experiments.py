@@ -6,7 +6,7 @@ import argparse
 import platform
 import shlex
 
-from prgflow.cli.options import check_outputs, positive_float, positive_int
+from prgflow.cli.options import add_json_option, check_outputs, positive_float, positive_int, write_json_result
 from prgflow.errors import ConfigError
 
 
@@ -25,6 +25,7 @@ def _run(args: argparse.Namespace) -> int:
 
     if args.table == "list":
         print("\n".join(known_names()))
+        write_json_result(args.json, {"tables": known_names()})
         return 0
     if args.table != "all" and args.table not in known_names():
         raise ConfigError(f"unknown table {args.table!r}; choose one of {', '.join(known_names())}, 'all' or 'list'")
@@ -37,7 +38,7 @@ def _run(args: argparse.Namespace) -> int:
                f"--threads {args.threads} --runs-dir {shlex.quote(args.runs_dir)} --out {shlex.quote(args.out)}"
                + (" --detach-warps" if args.detach_warps else "") + (" --no-train" if args.no_train else ""))
     names = known_names() if args.table == "all" else [args.table]
-    train = not args.no_train
+    train, failed = not args.no_train, {}
     if train and args.jobs > 1:
         from prgflow.experiments.parallel import runs_of, train_parallel
         from prgflow.experiments.report import tables_of
@@ -48,10 +49,41 @@ def _run(args: argparse.Namespace) -> int:
             for spec, err in failed.items():
                 print(f"  {spec.describe()}: {err}")
             train = False
+    tables = []
     for name in names:
-        for path in run_named(name, budget, args.runs_dir, args.out, command, args.machine or _machine(), train=train):
+        paths = run_named(name, budget, args.runs_dir, args.out, command, args.machine or _machine(), train=train)
+        for path in paths:
             print(path)
+        tables.append({"table": name, "files": paths, "rows": rows_written(paths)})
+    write_json_result(args.json, {"command": command, "failed_runs": {spec.describe(): str(err) for spec, err in failed.items()},
+                                  "tables": tables})
     return 0
+
+
+def rows_written(paths: list[str]) -> list[dict] | dict:
+    """The table as written: the CSV's rows (numbers as numbers, empty cells as None), or AccCombined's JSON document."""
+    import csv
+    import json
+
+    for path in paths:
+        if path.endswith(".csv"):
+            with open(path, newline="", encoding="utf-8") as f:
+                return [{k: _cell(v) for k, v in row.items()} for row in csv.DictReader(f)]
+    for path in paths:
+        if path.endswith(".json"):
+            with open(path, encoding="utf-8") as f:
+                return json.load(f)
+    return []
+
+
+def _cell(text: str) -> float | str | None:
+    """A CSV cell of :mod:`prgflow.experiments.writers`: '' is a missing value, a number is a number, else the label."""
+    if text == "":
+        return None
+    try:
+        return float(text)
+    except ValueError:
+        return text
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
@@ -77,4 +109,5 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
                    help="stop each block's gradient at its input warp (TrainConfig.detach_warps; part of the run hash)")
     p.add_argument("--no-train", action="store_true", help="train nothing: write the table from the runs already done ('-' for the others)")
     p.add_argument("--machine", default="", help="machine description written beside the results")
+    add_json_option(p, "each table's files and rows (for 'list': the table names)")
     p.set_defaults(func=_run)

@@ -13,7 +13,7 @@ from __future__ import annotations
 import argparse
 import os
 
-from prgflow.cli.options import check_outputs, nonneg_int, positive_int
+from prgflow.cli.options import STDOUT, add_json_option, check_outputs, nonneg_int, positive_int, write_json_result
 from prgflow.errors import InputError, PRGFlowError
 
 FORMATS = ("onnx", "onnx-int8", "tflite", "tflite-int8")
@@ -44,6 +44,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--edgetpu", action="store_true", help="list the operators an Edge TPU would not run")
     p.add_argument("--tensor-report", default="", metavar="CSV",
                    help="tflite-int8: every operator's int8 output against float32 on one training-distribution pair (not a calibration one), as CSV")
+    add_json_option(p, "the files written and the parity, accuracy-change and Edge TPU figures")
     p.set_defaults(func=run)
 
 
@@ -60,36 +61,46 @@ def run(args: argparse.Namespace) -> int:
     check_output_paths(args, out, fp32)
     if not model.pretrained:
         print(f"note: {model.name} has random weights (speed and format checks only; accuracy figures are meaningless)")
+    # what --json holds; each step below adds what it wrote and measured
+    result = {"model": model.name, "pretrained": model.pretrained, "format": args.format, "out": out, "files": [fp32]}
     if args.format.startswith("onnx"):
         cfg = ExportConfig(opset=args.opset, dynamic_batch=args.static_batch == 0, batch=args.static_batch or 1, warp=args.warp)
         rep = export_onnx(model.module, fp32, model.in_channels, cfg)
         print(f"wrote {fp32}: opset {rep.opset}, {'dynamic' if rep.dynamic_batch else 'static'} batch, "
               f"parity vs PyTorch {rep.parity_max_abs:.1e}")
+        result.update(opset=rep.opset, dynamic_batch=rep.dynamic_batch, parity_max_abs=rep.parity_max_abs)
         final = fp32
         if args.format == "onnx-int8":
-            final = _int8_onnx(args, model, fp32, out)
+            final = _int8_onnx(args, model, fp32, out, result)
         if args.edgetpu:
-            _print_edgetpu(report_from_onnx(model.name, final))
+            result["edgetpu"] = _print_edgetpu(report_from_onnx(model.name, final))
+        write_json_result(args.json, result)
         return 0
     from prgflow.deploy.tflite import convert_tflite, io_types, quantize_tflite_int8, tflite_ops, tflite_runner
 
     convert_tflite(model.module, fp32, model.in_channels, batch=args.static_batch or 1, warp=args.warp)
     print(f"wrote {fp32} (float32, static batch {args.static_batch or 1})")
+    result.update(static_batch=args.static_batch or 1)
     final = fp32
     if args.format == "tflite-int8":
         from prgflow.deploy.quantize import calibration_batches
 
         final = quantize_tflite_int8(fp32, out, calibration_batches(model.in_channels, _quant_config(args, model)))
         print(f"wrote {final} (int8 weights and activations; graph input {io_types(final)[0]}, output {io_types(final)[1]})")
+        result["files"].append(final)
+        result.update(input_type=io_types(final)[0], output_type=io_types(final)[1])
         if args.tensor_report:
-            _write_tensor_report(args.tensor_report, fp32, final, model, args)
+            result["tensor_report"] = _write_tensor_report(args.tensor_report, fp32, final, model, args)
+            result["files"].append(args.tensor_report)
         if args.accuracy_pairs > 0:
             runners = [tflite_runner(n, p, os.cpu_count() or 1) for n, p in (("fp32", fp32), ("int8", final))]
-            _print_accuracy_change(runners, model, args.accuracy_pairs, "the LiteRT interpreter")
+            result["accuracy_runtime"] = "litert"
+            result["accuracy_change"] = _print_accuracy_change(runners, model, args.accuracy_pairs, "the LiteRT interpreter")
     if args.edgetpu:
         from prgflow.deploy.tflite import float32_ops
 
-        _print_edgetpu(report_from_tflite(model.name, tflite_ops(final), io_types(final), float32_ops(final)))
+        result["edgetpu"] = _print_edgetpu(report_from_tflite(model.name, tflite_ops(final), io_types(final), float32_ops(final)))
+    write_json_result(args.json, result)
     return 0
 
 
@@ -113,7 +124,7 @@ def check_options(args: argparse.Namespace) -> None:
         if not args.out.endswith(want):
             raise InputError(f"--out {args.out}: --format {args.format} writes a {want} file; name it e.g. "
                              f"model{SUFFIXES[args.format]}")
-    check_outputs(args, files=("out", "tensor_report"))
+    check_outputs(args, files=("out", "tensor_report", "json"))
     if args.format.endswith("-int8"):  # a bad --calibration must not cost the float32 export first
         from prgflow.data.sources import build_source
 
@@ -141,11 +152,15 @@ def check_output_paths(args: argparse.Namespace, out: str, fp32: str) -> None:
         ensure_writable_file(path, "--out")
         if os.path.exists(args.model) and os.path.exists(path) and os.path.samefile(args.model, path):
             raise InputError(f"--out {out}: would write over the model {args.model} it exports; choose another --out")
-    if args.tensor_report and os.path.realpath(args.tensor_report) in {os.path.realpath(out), os.path.realpath(fp32)}:
+    graphs = {os.path.realpath(out), os.path.realpath(fp32)}
+    if args.tensor_report and os.path.realpath(args.tensor_report) in graphs:
         raise InputError(f"--tensor-report {args.tensor_report}: is also an exported graph; give the report its own file")
+    if args.json and args.json != STDOUT and os.path.realpath(args.json) in graphs:
+        raise InputError(f"--json {args.json}: is also an exported graph; give the JSON its own file")
 
 
-def _write_tensor_report(path: str, fp32: str, int8: str, model, args: argparse.Namespace) -> None:
+def _write_tensor_report(path: str, fp32: str, int8: str, model, args: argparse.Namespace) -> dict:
+    """Write the per-operator CSV; its path, size and worst relative error (for ``--json``)."""
     import dataclasses
 
     from prgflow.deploy.quantize import calibration_batches
@@ -158,17 +173,23 @@ def _write_tensor_report(path: str, fp32: str, int8: str, model, args: argparse.
     lines += [f'{r["op"]},"{r["tensor"]}",{r["dtype"]},{r["scale"]:.6g},{r["fp32_max_abs"]:.6g},{r["max_abs_error"]:.6g}' for r in rows]
     write_text_atomic(path, "\n".join(lines) + "\n")
     worst = max(rows, key=lambda r: r["max_abs_error"] / (r["fp32_max_abs"] + 1e-12), default=None)
-    print(f"wrote {path}: {len(rows)} operators" + (f"; largest relative error {worst['max_abs_error'] / (worst['fp32_max_abs'] + 1e-12):.2f} "
+    worst_rel = worst["max_abs_error"] / (worst["fp32_max_abs"] + 1e-12) if worst else None
+    print(f"wrote {path}: {len(rows)} operators" + (f"; largest relative error {worst_rel:.2f} "
                                                      f"at {worst['op']} {worst['tensor']}" if worst else ""))
+    return {"path": path, "operators": len(rows), "largest_relative_error": worst_rel,
+            "largest_at": {"op": worst["op"], "tensor": worst["tensor"]} if worst else None}
 
 
-def _int8_onnx(args: argparse.Namespace, model, fp32: str, out: str) -> str:
+def _int8_onnx(args: argparse.Namespace, model, fp32: str, out: str, result: dict) -> str:
+    """Quantise ``fp32`` into ``out`` (and measure the accuracy change); what it did goes into ``result``."""
     from prgflow.deploy.quantize import quantize_model
     from prgflow.deploy.runtimes import RuntimeConfig, ort_runner
 
     qc = _quant_config(args, model)
     quantize_model(fp32, model.in_channels, qc, out)
     print(f"wrote {out}: {qc.describe()}")
+    result["files"].append(out)
+    result["quantization"] = qc.describe()
     if args.accuracy_pairs > 0:
         rc = RuntimeConfig(threads=os.cpu_count() or 1)
         if args.accuracy_runtime == "openvino":
@@ -178,11 +199,12 @@ def _int8_onnx(args: argparse.Namespace, model, fp32: str, out: str) -> str:
             runners = [Runner(n, openvino_runner_fn(p, rc.threads)[0], p) for n, p in (("fp32", fp32), ("int8", out))]
         else:
             runners = [ort_runner("fp32", fp32, rc, ""), ort_runner("int8", out, rc, "")]
-        _print_accuracy_change(runners, model, args.accuracy_pairs, args.accuracy_runtime)
+        result["accuracy_runtime"] = args.accuracy_runtime
+        result["accuracy_change"] = _print_accuracy_change(runners, model, args.accuracy_pairs, args.accuracy_runtime)
     return out
 
 
-def _print_accuracy_change(runners, model, pairs: int, runtime: str) -> None:
+def _print_accuracy_change(runners, model, pairs: int, runtime: str) -> list[dict]:
     from prgflow.deploy.quantize import accuracy_change
 
     rows = accuracy_change(*runners, model.in_channels, pairs)
@@ -191,6 +213,7 @@ def _print_accuracy_change(runners, model, pairs: int, runtime: str) -> None:
     for r in rows:
         print(f"{r['set']:14} {r['fp32_e_scale']:8.2f} {r['int8_e_scale']:8.2f} {r['delta_e_scale']:+6.2f} "
               f"{r['fp32_e_trans']:8.2f} {r['int8_e_trans']:8.2f} {r['delta_e_trans']:+6.2f}")
+    return rows
 
 
 def _quant_config(args: argparse.Namespace, model):
@@ -201,11 +224,13 @@ def _quant_config(args: argparse.Namespace, model):
                        float_head=args.float_head)
 
 
-def _print_edgetpu(rep) -> None:
+def _print_edgetpu(rep) -> dict:
+    doc = {"source": rep.source, "fully_mappable": rep.fully_mappable, "unsupported": rep.unsupported, "notes": list(rep.notes)}
     if rep.fully_mappable:
         print(f"Edge TPU ({rep.source}): every operator is on the supported list")
-        return
+        return doc
     ops = ", ".join(f"{k} x{v}" for k, v in rep.unsupported.items()) or "none"
     print(f"Edge TPU ({rep.source}): not supported: {ops}")
     for n in rep.notes:
         print(f"  also: {n}")
+    return doc

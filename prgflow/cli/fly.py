@@ -22,9 +22,9 @@ import numpy as np
 
 from prgflow import optional
 from prgflow.cli.odometry import add_policy_arguments, issues_line, load_fusion_config, policy_from_args
-from prgflow.cli.options import nonneg_int, positive_int
+from prgflow.cli.options import add_json_option, nonneg_int, positive_int, write_json_result
 from prgflow.errors import InputError
-from prgflow.io_utils import ensure_writable_dir, ensure_writable_file, write_json_atomic, write_text_atomic
+from prgflow.io_utils import ensure_writable_dir, write_text_atomic
 from prgflow.odometry.derotate import PatchGeometry
 from prgflow.odometry.flights import PAPER_TRAJEVAL, FlightRun, evaluate_flight
 from prgflow.odometry.flow_estimators import DEFAULT_ESTIMATOR, build_flow_estimator
@@ -65,7 +65,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
                    help="noise model of the eskf: a JSON object of FusionConfig fields (default: the simulated sensors')")
     add_policy_arguments(p)
     p.add_argument("--out", default=os.path.join("prgflow-out", "fly"), help="folder for TUM files and plots")
-    p.add_argument("--json", metavar="PATH", help="write the rows as JSON")
+    add_json_option(p, "the configuration and the rows")
     p.add_argument("--no-plot", action="store_true")
     p.set_defaults(func=run)
 
@@ -134,9 +134,8 @@ def format_table(rows: list[dict], with_paper: bool) -> str:
 def run(args: argparse.Namespace) -> int:
     import torch
 
-    ensure_writable_dir(args.out, "--out")  # output paths and options first: a bad one must not cost the run
-    if args.json:
-        ensure_writable_file(args.json, "--json")
+    # output paths and options first: a bad one must not cost the run (--json: checked by prgflow.cli.main)
+    ensure_writable_dir(args.out, "--out")
     _check_options(args)
     torch.set_num_threads(max(1, args.threads))  # 1 by default: extra threads lose more to contention than they gain at batch 1
     config = PipelineConfig(every=args.every, z_source=args.z_source, refine_passes=args.refine_passes,
@@ -170,12 +169,11 @@ def run(args: argparse.Namespace) -> int:
     print()
     print(table)
     write_text_atomic(os.path.join(args.out, "table.txt"), table + "\n")
-    if args.json:
-        write_json_atomic(args.json, {"config": {"every": args.every, "alignment": args.alignment, "seed": args.seed,
-                                                 "z_source": args.z_source, "refine_passes": args.refine_passes,
-                                                 "downscale": args.downscale, "fusion": args.fusion,
-                                                 "fusion_config": dataclasses.asdict(config.fusion_config),
-                                                 "policy": dataclasses.asdict(config.policy)}, "rows": rows})
+    write_json_result(args.json, {"config": {"every": args.every, "alignment": args.alignment, "seed": args.seed,
+                                             "z_source": args.z_source, "refine_passes": args.refine_passes,
+                                             "downscale": args.downscale, "fusion": args.fusion,
+                                             "fusion_config": dataclasses.asdict(config.fusion_config),
+                                             "policy": dataclasses.asdict(config.policy)}, "rows": rows})
     for r in rows:
         if r["sensor_issues"]:
             print(f"{r['trajectory']} {r['estimator']}: damaged log repaired as asked: {issues_line(r['sensor_issues'])}")

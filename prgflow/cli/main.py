@@ -22,6 +22,10 @@ What the user sees when a command fails (one line on stderr, never a traceback):
   ``~/.cache/prgflow``, else the system temp folder);
 - Ctrl-C: ``prgflow CMD: interrupted``, exit 130.
 
+Every command takes ``--json PATH`` (:func:`prgflow.cli.options.add_json_option`); the path is checked
+here before the command starts, and with ``--json -`` the command's printed text goes to stderr so
+that standard output holds the JSON alone (:func:`prgflow.cli.options.json_output`).
+
 ``prgflow -v CMD ...`` also prints the traceback of an unexpected error, for
 developers.
 """
@@ -61,6 +65,7 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "stream": ("prgflow.cli.stream", "send the odometry's flow to an autopilot as MAVLink OPTICAL_FLOW_RAD (like a PX4Flow board)"),
     "warp-gradient": ("prgflow.cli.warp_gradient",
                       "split each block's training gradient into its own loss, the composed warp and the image warp"),
+    "report": ("prgflow.cli.report", "regenerate the committed result files from their commands (resumable, --quick), or --check they are current"),
 }
 
 EXIT_USAGE, EXIT_FAILURE, EXIT_INTERRUPTED, EXIT_BROKEN_PIPE = 2, 1, 130, 141
@@ -134,7 +139,10 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"prgflow: error: give a COMMAND, one of: {', '.join(SUBCOMMANDS)} "
                       "(prgflow --help says what each does)", file=sys.stderr)
                 return EXIT_USAGE
-            return int(args.func(args) or 0)
+            from prgflow.cli.options import json_output
+
+            with json_output(args):  # --json checked before the command; with --json -, its printed text goes to stderr
+                return int(args.func(args) or 0)
     except SystemExit as done:  # argparse's --help / --version / usage error (already printed), or a command's exit
         return exit_status(done)
     except BaseException as err:  # noqa: BLE001 - every other failure becomes one line

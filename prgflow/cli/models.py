@@ -5,16 +5,15 @@ from __future__ import annotations
 import argparse
 import fnmatch
 
-from prgflow.cli.options import check_outputs
+from prgflow.cli.options import add_json_option, check_outputs, write_json_result
 from prgflow.errors import InputError
-from prgflow.io_utils import write_json_atomic
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("models", help="list networks with size and FLOPs (or the shipped weights)")
     p.add_argument("--pretrained", action="store_true", help="list the shipped pretrained weights")
     p.add_argument("--pattern", default="*", help="glob over model names (e.g. 'resnet*')")
-    p.add_argument("--json", metavar="PATH", help="write the rows as JSON")
+    add_json_option(p, "the rows")
     p.add_argument("--markdown", action="store_true", help="with --pretrained: print the README's Markdown table")
     p.set_defaults(func=run)
 
@@ -58,6 +57,5 @@ def run(args: argparse.Namespace) -> int:
             pp = "" if r["paper_params_m"] is None else f"{r['paper_params_m']:.2f}"
             pf = "" if r["paper_gflops"] is None else f"{r['paper_gflops']:.2f}"
             print(f"{r['name']:30s} {r['params']:10d} {r['mb']:6.2f} {r['gflops']:7.3f}   paper: {pp:>9s} {pf:>7s}")
-    if args.json:
-        write_json_atomic(args.json, rows)
+    write_json_result(args.json, rows)
     return 0

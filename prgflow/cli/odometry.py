@@ -19,9 +19,10 @@ import os
 
 import numpy as np
 
+from prgflow.cli.options import add_json_option, write_json_result
 from prgflow.errors import ConfigError, InputError
 from prgflow.flightlog import FlightLog
-from prgflow.io_utils import ensure_writable_dir, ensure_writable_file, write_json_atomic
+from prgflow.io_utils import ensure_writable_dir
 from prgflow.logpolicy import POLICIES, LogPolicy
 from prgflow.odometry.flow_estimators import DEFAULT_ESTIMATOR
 from prgflow.odometry.fusion import FUSIONS, FusionConfig
@@ -52,7 +53,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
                    help="noise model of --fusion eskf: a JSON object of FusionConfig fields (your IMU, attitude, range sensor)")
     add_policy_arguments(p)
     p.add_argument("--out", default=None, metavar="DIR", help="write DIR/estimate.tum (and DIR/groundtruth.tum)")
-    p.add_argument("--json", default=None, metavar="PATH", help="write a JSON summary")
+    add_json_option(p, "a summary (counts, errors, what was repaired)")
     p.set_defaults(func=run)
 
 
@@ -121,9 +122,7 @@ def run(args: argparse.Namespace) -> int:
     from prgflow.odometry.flow_estimators import build_flow_estimator
     from prgflow.odometry.pipeline import PipelineConfig, run_odometry
 
-    if args.json:  # output paths and options first: a bad one must not cost the run
-        ensure_writable_file(args.json, "--json")
-    if args.out:
+    if args.out:  # output paths and options first: a bad one must not cost the run (--json: checked by prgflow.cli.main)
         ensure_writable_dir(args.out, "--out")
     config = PipelineConfig(every=args.every, fusion=args.fusion, fusion_config=load_fusion_config(args.fusion_config),
                             policy=policy_from_args(args))
@@ -151,8 +150,7 @@ def run(args: argparse.Namespace) -> int:
         _write_tum(os.path.join(args.out, "estimate.tum"), result.t, result.pos, result.quat)
         if log.gt_t is not None:
             _write_tum(os.path.join(args.out, "groundtruth.tum"), log.gt_t, log.gt_pos, log.gt_quat)
-    if args.json:
-        write_json_atomic(args.json, summary)
+    write_json_result(args.json, summary)
     line = f"{log.name}: {len(result.t)} poses from {result.frames} frames with {args.estimator}"
     if result.fusion is not None:
         p = summary["fusion_pairs"]

@@ -10,17 +10,28 @@ it will write is checked now (:func:`prgflow.io_utils.ensure_writable_file`), so
 long run never ends in a traceback that loses its results.  Output files are
 always replaced atomically (old version or new, never half), so writing over an
 existing file is safe and the commands do so.
+
+Every command has ``--json PATH`` (:func:`add_json_option`): its result as strict
+JSON, written atomically, or to standard output for ``-`` (``--json`` alone
+means the same).  :func:`json_output` (entered by :func:`prgflow.cli.main.main`
+around the command) checks the path before the command starts and, for ``-``,
+sends everything the command prints to standard error, so ``prgflow CMD --json
+- | python -m json.tool`` reads the JSON alone; :func:`write_json_result`
+writes the result.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import contextvars
 import math
 import os
-from typing import Callable, Iterable, Sequence
+import sys
+from typing import Any, Callable, Iterable, Iterator, Sequence
 
 from prgflow.errors import InputError
-from prgflow.io_utils import ensure_writable_dir, ensure_writable_file
+from prgflow.io_utils import dumps_strict, ensure_writable_dir, ensure_writable_file, write_json_atomic
 
 
 def int_at_least(lo: int) -> Callable[[str], int]:
@@ -145,3 +156,53 @@ def check_input_file(path: str, option: str) -> None:
         raise InputError(f"{option} {path}: is a folder; give a file")
     if not os.access(path, os.R_OK):
         raise InputError(f"{option} {path}: file is not readable; check its permissions")
+
+
+STDOUT = "-"  # the --json PATH that means standard output
+
+# the standard output a ``--json -`` result goes to while json_output() sends the printed text to stderr
+_json_stream: contextvars.ContextVar[Any] = contextvars.ContextVar("prgflow_json_stream", default=None)
+
+
+def add_json_option(parser: argparse.ArgumentParser, what: str) -> None:
+    """``--json [PATH]``: write ``what`` (e.g. "the rows") as JSON to PATH; ``-`` or no PATH: standard output."""
+    parser.add_argument("--json", nargs="?", const=STDOUT, default=None, metavar="PATH",
+                        help=f"write {what} as JSON to PATH (- or no PATH: standard output, and the printed "
+                             "text goes to standard error)")
+
+
+@contextlib.contextmanager
+def json_output(args: argparse.Namespace) -> Iterator[None]:
+    """Run a command: its ``--json`` path checked first; for ``-``, what it prints goes to standard error.
+
+    The JSON itself (:func:`write_json_result`) still goes to standard output, so it is all that is there.
+    """
+    path = getattr(args, "json", None)
+    if path is None:
+        yield
+        return
+    ensure_writable_file(path, "--json")
+    if path != STDOUT:
+        yield
+        return
+    token = _json_stream.set(sys.stdout)
+    try:
+        with contextlib.redirect_stdout(sys.stderr):
+            yield
+    finally:
+        _json_stream.reset(token)
+
+
+def write_json_result(path: str | None, obj: Any) -> None:
+    """``obj`` as strict JSON (NaN / infinities: null): to ``path`` atomically, to standard output for ``-``.
+
+    No ``path`` (``--json`` not given): nothing is written.
+    """
+    if not path:
+        return
+    if path != STDOUT:
+        write_json_atomic(path, obj)
+        return
+    stream = _json_stream.get() or sys.stdout
+    stream.write(dumps_strict(obj, indent=2) + "\n")
+    stream.flush()

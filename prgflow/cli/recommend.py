@@ -5,7 +5,15 @@ from __future__ import annotations
 import argparse
 import math
 
-from prgflow.cli.options import check_input_file, check_outputs, check_plot_path, nonneg_float, positive_float
+from prgflow.cli.options import (
+    add_json_option,
+    check_input_file,
+    check_outputs,
+    check_plot_path,
+    nonneg_float,
+    positive_float,
+    write_json_result,
+)
 from prgflow.errors import DataError, InputError
 
 
@@ -23,6 +31,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--error", action="append", default=[], help="MODEL[@RUNTIME]=PX (repeatable)")
     p.add_argument("--max-error", type=positive_float, default=2.5, help="largest average error allowed, paper px (default 2.5)")
     p.add_argument("--plot", default="", help="write a weight-vs-FPS bubble plot (radius ~ log volume) here")
+    add_json_option(p, "the budget, the rule, the best combination and the ranked table")
     p.set_defaults(func=run)
 
 
@@ -31,7 +40,7 @@ def run(args: argparse.Namespace) -> int:
     from prgflow.swap.recommend import Budget, budget_for_quadrotor, recommend
     from prgflow.swap.tables import BOARDS, board
 
-    check_outputs(args, files=("plot",))
+    check_outputs(args, files=("plot", "json"))
     if args.plot:
         check_plot_path(args.plot, "--plot")
     for option, path in (("--measured", args.measured), ("--errors", args.errors)):
@@ -73,7 +82,24 @@ def run(args: argparse.Namespace) -> int:
         from prgflow.swap.plots import plot_weight_vs_fps
 
         plot_weight_vs_fps(entries, boards, args.plot)
+    write_json_result(args.json, recommendation_result(rec))
     return 0 if rec.best else 1
+
+
+def recommendation_result(rec) -> dict:
+    """What ``--json`` holds: the budget, the rule, the winner and every candidate, ranked as printed."""
+    ranked = sorted(rec.candidates, key=lambda c: (not c.ok, -c.entry.fps))  # the order Recommendation.explain prints
+    rows = [{"rank": i, **_candidate_row(c)} for i, c in enumerate(ranked, start=1)]
+    b = rec.budget
+    return {"budget": {"weight_g": b.weight_g, "volume_cm3": b.volume_cm3, "power_w": b.power_w, "reason": b.reason},
+            "max_error_px": rec.max_error_px, "best": _candidate_row(rec.best) if rec.best else None, "candidates": rows}
+
+
+def _candidate_row(c) -> dict:
+    return {"board": c.board.name, "model": c.entry.model, "runtime": c.entry.runtime, "fps": c.entry.fps,
+            "fps_source": c.entry.source, "avg_error_px": c.avg_error_px, "board_weight_g": c.board.weight_g,
+            "board_volume_cm3": c.board.volume_cm3, "board_power_w": c.board.max_power_w, "ok": c.ok,
+            "rejected": list(c.rejected)}
 
 
 def _read_file(reader, option: str, path: str, *args):

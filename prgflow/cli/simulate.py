@@ -12,7 +12,7 @@ import os
 
 from tqdm import tqdm
 
-from prgflow.cli.options import nonneg_int
+from prgflow.cli.options import add_json_option, nonneg_int, write_json_result
 from prgflow.errors import InputError
 from prgflow.io_utils import ensure_writable_dir
 from prgflow.simulation import TRAJECTORIES, simulate_flight, write_euroc
@@ -31,6 +31,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=nonneg_int, default=0, help="seed of attitude excitation and sensor noise (default 0)")
     p.add_argument("--camera-noise", action="store_true", help="add read/shot noise, defocus, motion blur, exposure changes")
     p.add_argument("--duration", type=float, default=None, metavar="S", help="cut the flight after S seconds")
+    add_json_option(p, "the flight: folder, duration, sample counts, flown length, files")
     p.set_defaults(func=run)
 
 
@@ -51,4 +52,16 @@ def run(args: argparse.Namespace) -> int:
         f"{log.name}: {log.cam_t[-1]:.2f} s, {len(log)} frames, {len(log.imu_t)} IMU, {len(log.range_t)} sonar, "
         f"{len(log.gt_t)} ground-truth samples; path {log.meta['length_m']:.2f} m flown -> {mav}"
     )
+    frames = os.path.join(mav, "cam0", "data")
+    write_json_result(args.json, {
+        "name": log.name, "trajectory": args.trajectory, "seed": args.seed, "camera_noise": args.camera_noise,
+        "out": args.out, "mav0": mav, "duration_s": float(log.cam_t[-1]), "frames": len(log),
+        "imu_samples": len(log.imu_t), "range_samples": len(log.range_t), "ground_truth_samples": len(log.gt_t),
+        "length_m": float(log.meta["length_m"]), "frames_dir": frames, "files": _files_but_frames(mav, frames),
+    })
     return 0
+
+
+def _files_but_frames(mav: str, frames: str) -> list[str]:
+    """Every file written under ``mav`` but the frame images (``frames``), sorted."""
+    return sorted(os.path.join(root, n) for root, _dirs, names in os.walk(mav) if root != frames for n in names)

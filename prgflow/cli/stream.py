@@ -19,6 +19,8 @@ import csv
 import io
 import os
 
+import numpy as np
+
 from prgflow.autopilot.mavlink_out import (
     MAV_COMP_ID_PERIPHERAL,
     RATES,
@@ -37,7 +39,7 @@ from prgflow.autopilot.optical_flow_rad import (
 )
 from prgflow.cli.fly import TRAJECTORIES
 from prgflow.cli.odometry import add_policy_arguments, policy_from_args
-from prgflow.cli.options import check_outputs, nonneg_int, positive_float, positive_int
+from prgflow.cli.options import add_json_option, check_outputs, nonneg_int, positive_float, positive_int, write_json_result
 from prgflow.errors import ConfigError, InputError
 from prgflow.flightlog import FlightLog
 from prgflow.io_utils import write_text_atomic
@@ -71,6 +73,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--system-id", type=int, default=1, help="MAVLink system id to send as (default 1: the vehicle's)")
     p.add_argument("--component-id", type=int, default=MAV_COMP_ID_PERIPHERAL,
                    help=f"MAVLink component id (default {MAV_COMP_ID_PERIPHERAL}, MAV_COMP_ID_PERIPHERAL)")
+    add_json_option(p, "what was sent: message counts, timing, the flight and the estimator")
     p.set_defaults(func=run)
 
 
@@ -94,7 +97,7 @@ def check_options(args: argparse.Namespace) -> None:
             raise InputError(f"--log {args.log}: no such folder; give a EuRoC/ASL flight folder (one holding mav0/)")
         if args.duration is not None:
             raise InputError("--duration cuts a simulated flight; it does not apply to --log (cut the log itself)")
-    check_outputs(args, files=("csv",))
+    check_outputs(args, files=("csv", "json"))
 
 
 def fields_csv(flow: OpticalFlowRad) -> str:
@@ -118,18 +121,32 @@ def run(args: argparse.Namespace) -> int:
     estimator = estimator or build_flow_estimator(args.estimator, log)
     conn = open_link(address, args.system_id, args.component_id)  # a refused TCP link fails before the long part
     try:
-        stats = _odometry_and_stream(args, log, estimator, config, conn, address)
+        stats, flight = _odometry_and_stream(args, log, estimator, config, conn, address)
     finally:
         conn.close()
     print(stats.summary())
     if args.csv:
         print(f"fields written to {args.csv}")
+    write_json_result(args.json, stream_result(args, address, stats, flight))
     return 0
+
+
+def stream_result(args: argparse.Namespace, address: Address, stats: StreamStats, flight: dict) -> dict:
+    """What ``--json`` holds: the messages sent by kind, the timing of the stream, and what was flown."""
+    out = {"mavlink": str(address), "rate": stats.rate,
+           "sent": {"optical_flow_rad": stats.flow_sent, "distance_sensor": stats.distance_sent, "heartbeat": stats.heartbeats},
+           "wall_s": stats.wall_s, "span_s": stats.span_s, "flow_messages_per_s": stats.messages_per_s,
+           "peer_seen": stats.peer_seen, "csv": args.csv, **flight}
+    if stats.rate == "realtime" and stats.lateness_s.size:  # what summary() prints: send time - due time
+        ms = 1e3 * stats.lateness_s
+        out["lateness_ms"] = {"mean": float(np.mean(ms)), "p99": float(np.percentile(ms, 99)), "max": float(np.max(ms))}
+    return out
 
 
 def _odometry_and_stream(
     args: argparse.Namespace, log: FlightLog, estimator: FlowEstimator, config: PipelineConfig, conn, address: Address
-) -> StreamStats:
+) -> tuple[StreamStats, dict]:
+    """Run the odometry, stream its flow; the stream's statistics and what was flown (for ``--json``)."""
     result = run_odometry(log, estimator, config)
     origin = float(log.cam_t[0])  # time_usec counts from the first frame ("since the sensor booted")
     flow = optical_flow_rad_fields(result, log, config, sensor_id=args.sensor_id, time_origin_s=origin)
@@ -144,4 +161,6 @@ def _odometry_and_stream(
               f"for PX4 set SENS_FLOW_ROT={rot}")
     else:
         print("the camera frame is not a 45-deg yaw of body FRD (or does not look down): PX4's SENS_FLOW_ROT cannot express it")
-    return stream(conn, flow, args.rate, distance, address=address)
+    flight = {"log": log.name, "estimator": estimator.name, "pairs": len(flow), "pairs_without_estimate": int(result.failed.sum()),
+              "odometry_frames_per_s": result.frames_per_s, "sens_flow_rot": rot}
+    return stream(conn, flow, args.rate, distance, address=address), flight

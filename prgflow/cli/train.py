@@ -22,6 +22,8 @@ import os
 
 import yaml
 
+from prgflow.cli.options import add_json_option, write_json_result
+
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("train", help="train a network from a YAML config", description=__doc__,
@@ -37,6 +39,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--stages", type=int, metavar="K",
                    help="run only the first K stages of a recipe (1: the base run alone)")
     p.add_argument("--no-progress", action="store_true")
+    add_json_option(p, "the run: folder, final step, best validation error, checkpoint paths, one entry per stage")
     p.set_defaults(func=run)
 
 
@@ -105,4 +108,39 @@ def run(args: argparse.Namespace) -> int:
     if len(cfgs) > 1 and len(states) == len(cfgs) and states[-1].get("finished"):
         name = os.path.splitext(os.path.basename(args.config))[0]
         print(f"all {len(cfgs)} stages done; ship the last with: prgflow publish {cfgs[-1].out_dir} {name}")
+    if int(os.environ.get("RANK", "0")) == 0:  # under torchrun every rank gets here; one result is written
+        write_json_result(args.json, train_result(args.config, cfgs, states))
     return 0
+
+
+def train_result(config: str, cfgs: list, states: list[dict]) -> dict:
+    """What ``--json`` holds: the run folder, the last stage's final step, best validation error and weights, per stage."""
+    stages = [stage_result(k, cfg, state) for k, (cfg, state) in enumerate(zip(cfgs, states), start=1)]
+    last = stages[-1]
+    return {"config": config, "out_dir": cfgs[0].out_dir, "stages_planned": len(cfgs), "stages_run": len(stages),
+            "finished": len(stages) == len(cfgs) and last["finished"], "final_step": last["step"],
+            "best_val_px": last["best_val_px"], "best_step": last["best_step"], "best_weights": last["best_weights"],
+            "stages": stages}
+
+
+def stage_result(k: int, cfg, state: dict) -> dict:
+    """One stage of the recipe: its folder, final step, best validation E_scale + E_trans (paper px), checkpoints.
+
+    A stage skipped on ``--resume`` (already finished) takes its numbers from its ``last.json``.
+    """
+    from prgflow.errors import CheckpointError
+    from prgflow.training.checkpoint import read_last
+
+    try:
+        record = read_last(cfg.out_dir) or {}
+    except CheckpointError:  # the numbers of a damaged record are left out, the training's own are kept
+        record = {}
+    values = {**record, **state} if state.get("skipped") else state
+    best = os.path.join(cfg.out_dir, "best.safetensors")
+    checkpoint = {key: os.path.join(cfg.out_dir, record[key]) for key in ("weights", "optim", "ema")
+                  if isinstance(record.get(key), str)}
+    return {"stage": k, "out_dir": cfg.out_dir, "skipped": bool(state.get("skipped")), "step": values.get("step"),
+            "finished": bool(values.get("finished")), "stopped_early": bool(values.get("stopped_early")),
+            "best_val_px": values.get("best_val"), "best_step": values.get("best_step"),
+            "last_val": values.get("last_val"), "best_weights": best if os.path.isfile(best) else None,
+            "last_checkpoint": checkpoint or None}

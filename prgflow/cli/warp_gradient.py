@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from prgflow.cli.options import check_outputs, nonneg_float, nonneg_int, positive_int
+from prgflow.cli.options import add_json_option, check_outputs, nonneg_float, nonneg_int, positive_int, write_json_result
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -23,7 +23,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--gamma", default=None, choices=("gamma1", "gamma2"), help="gamma1 / gamma2 (default: what the model trained on)")
     p.add_argument("--source", default="embedded:train+procedural", help="image source of the batches")
     p.add_argument("--block-loss-weight", type=nonneg_float, default=0.5, help="w_k of the blocks but the last")
-    p.add_argument("--json", metavar="PATH", help="write the rows as JSON")
+    add_json_option(p, "the configuration and the rows")
     p.set_defaults(func=run)
 
 
@@ -35,7 +35,6 @@ def run(args: argparse.Namespace) -> int:
     from prgflow.data.stream import StepBatches, StreamConfig
     from prgflow.errors import InputError
     from prgflow.estimator import Estimator
-    from prgflow.io_utils import write_json_atomic
     from prgflow.losses.transforms import network_input
     from prgflow.models import create_model_from_spec
     from prgflow.training.warp_gradient import block_gradients, format_block_gradients
@@ -61,9 +60,8 @@ def run(args: argparse.Namespace) -> int:
     print(f"{name} ({what}), {args.batches} x {args.batch_size} pairs, {gamma}, {args.source}: "
           "L2 norms of the gradient on each block's weights")
     print(format_block_gradients(rows))
-    if args.json:
-        write_json_atomic(args.json, {"model": name, "init": args.init, "gamma": gamma, "batches": args.batches,
-                                      "batch_size": args.batch_size, "source": args.source, "seed": args.seed,
-                                      "block_loss_weight": args.block_loss_weight, "rows": [r.as_dict() for r in rows]})
+    write_json_result(args.json, {"model": name, "init": args.init, "gamma": gamma, "batches": args.batches,
+                                  "batch_size": args.batch_size, "source": args.source, "seed": args.seed,
+                                  "block_loss_weight": args.block_loss_weight, "rows": [r.as_dict() for r in rows]})
     return 0
 

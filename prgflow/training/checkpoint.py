@@ -20,7 +20,6 @@ JSON is strict (:mod:`prgflow.io_utils`): a best validation error of ``inf``
 
 from __future__ import annotations
 
-import hashlib
 import logging
 import math
 import os
@@ -29,7 +28,7 @@ import re
 import torch
 
 from prgflow.errors import CheckpointError
-from prgflow.io_utils import atomic_path, write_json_atomic
+from prgflow.io_utils import atomic_path, sha256_file, write_json_atomic
 from prgflow.models.weights import (  # noqa: F401 - re-exported: the checkpoint API
     MODEL_KEYS,
     last_weights,
@@ -43,14 +42,6 @@ from prgflow.models.weights import (  # noqa: F401 - re-exported: the checkpoint
 log = logging.getLogger(__name__)
 
 _CKPT_FILE = re.compile(r"^ckpt-(\d+)\.(safetensors|optim\.pt|ema\.safetensors|json)$")
-
-
-def _sha256(path: str) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
 
 
 def checkpoint_names(step: int, with_average: bool = False) -> dict[str, str]:
@@ -100,7 +91,7 @@ def save_checkpoint(
         save_weights(average, os.path.join(out_dir, names["ema"]))
     with atomic_path(os.path.join(out_dir, names["optim"])) as tmp:
         torch.save({"optimizer": optimizer.state_dict(), "scheduler": scheduler.state_dict()}, tmp)
-    digests = {n: _sha256(os.path.join(out_dir, n)) for n in names.values()}
+    digests = {n: sha256_file(os.path.join(out_dir, n)) for n in names.values()}
     record = {**{k: v for k, v in state.items() if k not in ("ema", "sha256")}, "step": step, **names, "sha256": digests}
     write_json_atomic(os.path.join(out_dir, f"ckpt-{step:08d}.json"), record)
     write_json_atomic(os.path.join(out_dir, "last.json"), record)
@@ -162,7 +153,7 @@ def _verified(out_dir: str, state: dict, key: str) -> str:
     if not os.path.isfile(path):
         raise CheckpointError(f"{path} is missing")
     digest = (state.get("sha256") or {}).get(name)
-    if digest and _sha256(path) != digest:
+    if digest and sha256_file(path) != digest:
         raise CheckpointError(f"{path} is damaged (its SHA-256 is not the one recorded when it was written)")
     return path
 

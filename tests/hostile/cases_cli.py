@@ -208,7 +208,7 @@ def crash_verbose_traceback(tmp: Path) -> None:
 
 def disk_full(tmp: Path) -> None:
     target = str(tmp / "rows.json")
-    with mock.patch("prgflow.cli.models.write_json_atomic", side_effect=OSError(28, "No space left on device", target)):
+    with mock.patch("prgflow.cli.options.write_json_atomic", side_effect=OSError(28, "No space left on device", target)):
         rc, _, err = cli(["models", "--pattern", "vanilla4-t2s2-small-half", "--json", target])
     assert rc == 1
     assert f"No space left on device: {target}" in one_error_line(err, "models")

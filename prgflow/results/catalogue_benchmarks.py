@@ -1,0 +1,110 @@
+"""Benchmark entries on the frozen sets: the paper's tables, the classical baselines, robustness, confidence, per image.
+
+Each command is the one the result file's own header (or the docs page that presents it) states;
+where it differs, ``note`` says how and why.
+"""
+
+from __future__ import annotations
+
+from prgflow.results.entry import Command, Entry, PythonCall, prgflow, results
+from prgflow.results.registry import register
+
+R = "{out}/docs/results"
+PAPER_TABLES = ("DiffWarping", "DiffInputs", "DiffLossFunc", "DiffCompression", "DiffArchLarge", "DiffArchSmall", "TradMethods")
+EXPERIMENTS = ("experiments all --budget-steps {steps} --batch-size {batch} --lr 0.0005 --schedule cosine --eval-pairs {pairs} "
+               "--source embedded:train+procedural --threads 1 --runs-dir {runs} --out {out}/docs/results")
+REFINEMENT_METHODS = "identity,fft,surf,orb,fast,brisk,harris,ecc,resnet4-t2s2-large,resnet4-t2s2-large+lk,fft+lk"
+
+
+def per_image(name: str, model: str, args: str, weights: tuple[str, ...]) -> Entry:
+    def step(n: str) -> Command:
+        return prgflow(f"eval {model} {args}{n} --per-image --json {R}/per_image/{name}.json", stdout=f"docs/results/per_image/{name}.txt")
+
+    return Entry(
+        name=f"per-image-{name}", kind="benchmark",
+        summary=f"frozen-set errors of {model} split by the photograph each pair was cut from",
+        outputs=results(f"per_image/{name}.json", f"per_image/{name}.txt"),
+        steps=(step(""),), quick=(step(" --n 12"),), weights=weights, minutes=5,
+        source="docs/findings.md (\"Where the shipped networks fail\")",
+        note="the .txt is what the command prints; the docs' command wrote its --json to a scratch name",
+    )
+
+
+register(
+    Entry(
+        name="paper-tables", kind="benchmark",
+        summary="the paper's tables DiffWarping ... TradMethods and Fig. AccCombined at 600 steps x batch 24 a run",
+        outputs=results(*(f"{t}.{ext}" for t in PAPER_TABLES for ext in ("md", "csv")), "AccCombined.json", "AccCombined.png"),
+        steps=(prgflow(EXPERIMENTS.format(steps=600, batch=24, pairs=200, runs="runs/experiments", out="{out}")),),
+        quick=(prgflow(EXPERIMENTS.format(steps=1, batch=2, pairs=2, runs="{work}/runs", out="{out}")),),
+        minutes=200, extras=("matplotlib",),
+        source="each table's header (docs/results/DiffWarping.md, ...), docs/results/AccCombined.json, docs/findings.md",
+        note="trains 32 runs; finished runs cached in runs/experiments are reused (the budget is part of each run's "
+             "hash): delete that folder to retrain after a code change. docs/findings.md ran it with --jobs 2 (~100 min)",
+    ),
+    Entry(
+        name="classical", kind="benchmark",
+        summary="classical baselines on the frozen gamma1/gamma2 clean and DA sets, 1000 pairs (Table TradMethods)",
+        outputs=results("classical.json", "classical.md"),
+        steps=(prgflow(f"bench classical --n 1000 --json {R}/classical.json --markdown {R}/classical.md"),),
+        quick=(prgflow(f"bench classical --n 2 --json {R}/classical.json --markdown {R}/classical.md"),),
+        minutes=7, edited=results("classical.md"),
+        source="docs/results/classical.md (header)",
+        note="the recorded command also passed --machine \"2-core x86-64 CPU VM, no GPU\"; left out so that the table "
+             "names the machine it ran on. classical.md adds a hand-written reading guide to the command's table",
+    ),
+    Entry(
+        name="refinement-table", kind="benchmark",
+        summary="classical baselines beside the shipped network and the Lucas-Kanade refined estimators, 500 pairs",
+        outputs=results("refinement_table.json", "refinement_table.md"),
+        steps=(prgflow(f"bench classical --n 500 --methods {REFINEMENT_METHODS} --json {R}/refinement_table.json "
+                       f"--markdown {R}/refinement_table.md"),),
+        quick=(prgflow(f"bench classical --n 2 --methods {REFINEMENT_METHODS} --json {R}/refinement_table.json "
+                       f"--markdown {R}/refinement_table.md"),),
+        weights=("resnet4-t2s2-large",), minutes=45, edited=results("refinement_table.md"),
+        source="docs/results/refinement_table.md (header), docs/refinement.md",
+        note="refinement_table.md adds a hand-written header (weights, machine, reading guide) to the command's table",
+    ),
+    Entry(
+        name="robustness", kind="benchmark",
+        summary="failure rates under DA severity and camera noise, Lucas-Kanade basin; 200 pairs a set",
+        outputs=results("robustness/robustness.json", "robustness/robustness.md", "robustness/robustness.png"),
+        steps=(prgflow(f"bench robustness --n 200 --estimators resnet4-t2s2-large resnet4-t2s2-large+lk --severity 0,0.5,1,1.5 "
+                       f"--camera-noise --measure-basin --fresh --json {R}/robustness/robustness.json "
+                       f"--md {R}/robustness/robustness.md --plot {R}/robustness/robustness.png"),),
+        quick=(prgflow(f"bench robustness --n 2 --estimators resnet4-t2s2-large resnet4-t2s2-large+lk --severity 0,1 "
+                       f"--camera-noise --measure-basin --fresh --json {R}/robustness/robustness.json "
+                       f"--md {R}/robustness/robustness.md --plot {R}/robustness/robustness.png"),),
+        weights=("resnet4-t2s2-large",), extras=("matplotlib",), minutes=20,
+        source="docs/results/robustness/robustness.md (header), docs/robustness.md",
+        note="--fresh added: the benchmark's own row cache (its --json) does not know the weights, so a rerun after "
+             "new weights must not reuse it",
+    ),
+    Entry(
+        name="confidence", kind="benchmark",
+        summary="confidence calibration (the shipped coefficients) and its reliability plot, 300 pairs a set",
+        outputs=results("confidence.png") + ("prgflow/refinement/confidence.json",),
+        steps=(prgflow(f"bench confidence --n 300 --write-calibration {{out}}/prgflow/refinement/confidence.json "
+                       f"--png {R}/confidence.png --json {{work}}/confidence.json"),),
+        quick=(prgflow(f"bench confidence --n 4 --write-calibration {{out}}/prgflow/refinement/confidence.json "
+                       f"--png {R}/confidence.png --json {{work}}/confidence.json"),),
+        weights=("resnet4-t2s2-large",), extras=("matplotlib",), minutes=15,
+        source="docs/refinement.md (\"Confidence: calibration and reliability\")",
+        note="rewrites the shipped calibration prgflow/refinement/confidence.json, as the recorded command does; its "
+             "--json (the table of docs/refinement.md) is not a committed file",
+    ),
+    per_image("resnet4-t2s2-large", "resnet4-t2s2-large", "--sets gamma1-clean gamma1-da", ("resnet4-t2s2-large",)),
+    per_image("orb", "orb", "--sets gamma1-clean gamma1-da", ()),
+    per_image("resnet4-t2s2-large_train_photos", "resnet4-t2s2-large", "--source embedded:train --sets gamma1-clean",
+              ("resnet4-t2s2-large",)),
+    Entry(
+        name="swap-power", kind="benchmark",
+        summary="Fig. Power: hover power pies against frame size, from the paper's tables (no measurement)",
+        outputs=results("swap.power.png"),
+        steps=(PythonCall("prgflow.swap.plots:plot_power_pies", (f"{R}/swap.power.png",)),),
+        quick=(PythonCall("prgflow.swap.plots:plot_power_pies", (f"{R}/swap.power.png",)),),
+        extras=("matplotlib",), minutes=0.2,
+        source="docs/swap.md",
+        note="a library call, as docs/swap.md states it; no prgflow subcommand draws it",
+    ),
+)
