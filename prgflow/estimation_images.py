@@ -116,7 +116,7 @@ def centre_patch(img: np.ndarray, fit: str) -> tuple[np.ndarray, float]:
 
 
 def estimate_images(
-    path1: str, path2: str, model: str = "resnet4-t2s2-large", fit: str = "crop", device=None, refine: bool = False
+    path1: str, path2: str, model: str = "resnet4-t2s2-large", fit: str = "crop", device=None, refine: bool = True
 ) -> dict:
     """Estimate ``s, tx, ty`` from image file ``path1`` to ``path2`` (files as the module docstring accepts).
 

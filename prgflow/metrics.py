@@ -20,6 +20,7 @@ SCALE_PX = float(np.hypot(64.0, 64.0))  # 90.51
 TRANS_PX = 64.0
 TRUE_TRANS_PX = 150.0  # one crop-normalised unit, in pixels of the 300 px crop
 FAILURE_THRESHOLD_PX = 10.0  # paper px, on E_scale + E_trans of a pair
+COMPONENT_THRESHOLD_PX = 2.0  # paper px: a pair fails when E_scale or E_trans exceeds this (the robustness issue's rule)
 
 
 def pair_errors(pred: np.ndarray, truth: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

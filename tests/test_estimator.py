@@ -77,7 +77,7 @@ def test_estimate_cli(model_dir, tmp_path, capsys):
     cv2.imwrite(str(tmp_path / "a.png"), img)
     cv2.imwrite(str(tmp_path / "b.png"), img)
     cv2.imwrite(str(tmp_path / "small.png"), img[:100, :100])
-    assert main(["estimate", str(tmp_path / "a.png"), str(tmp_path / "b.png"), "--model", str(model_dir), "--json"]) == 0
+    assert main(["estimate", str(tmp_path / "a.png"), str(tmp_path / "b.png"), "--model", str(model_dir), "--no-refine", "--json"]) == 0
     res = json.loads(capsys.readouterr().out)
     assert np.allclose([res["s"], res["tx"], res["ty"]], EXPECTED, atol=1e-6)
     assert res["tx_px"] == pytest.approx(150 * EXPECTED[1], abs=1e-4)
@@ -161,7 +161,7 @@ def test_estimate_cli_refuses_bad_float_images_and_prints_strict_json(model_dir,
     (tmp_path / "folder.png").mkdir()
     assert main(["estimate", str(tmp_path / "folder.png"), str(tmp_path / "ok.tif"), "--model", str(model_dir)]) == 2
     assert "is a folder" in capsys.readouterr().err
-    assert main(["estimate", str(tmp_path / "ok.tif"), str(tmp_path / "ok.tif"), "--model", str(model_dir), "--json"]) == 0
+    assert main(["estimate", str(tmp_path / "ok.tif"), str(tmp_path / "ok.tif"), "--model", str(model_dir), "--no-refine", "--json"]) == 0
     res = json.loads(capsys.readouterr().out, parse_constant=lambda c: pytest.fail(f"non-JSON {c}"))
     assert np.allclose([res["s"], res["tx"], res["ty"]], EXPECTED, atol=1e-6)
 

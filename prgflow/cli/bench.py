@@ -128,12 +128,14 @@ def _confidence(args: argparse.Namespace) -> int:
     cal = doc["calibration"]
     print(f"calibration: P(E_scale + E_trans <= {cal['good_px']:g} px) = logistic({cal['weight']:.3f} x + {cal['bias']:.3f}), "
           f"x = -log10(1 - ZNCC); fitted on {cal['fitted_on']}")
-    print(f"{'estimator':26} {'set':13} {'ECE':>6} {'good%':>6} {'kept%':>6} {'fail% all':>9} {'fail% kept':>10} {'med kept':>8}")
+    print(f"{'estimator':26} {'set':13} {'ECE':>6} {'good%':>6} {'kept%':>6} {'fail% all':>9} {'fail% kept':>10} "
+          f"{'2px all':>8} {'2px kept':>8} {'med kept':>8}")
     for t in doc["tests"]:
         print(f"{t['estimator'][:26]:26} {t['set']:13} {t['ece']:6.3f} {100 * t['good_rate_all']:6.1f} "
               f"{100 * t['kept_share_conf_0.5']:6.1f} {100 * t['failure_rate_all']:9.1f} {100 * t['failure_rate_kept']:10.1f} "
-              f"{t['median_error_kept']:8.2f}")
-    print("kept = confidence >= 0.5; errors E_scale + E_trans in paper px; fail = > 10 px or no estimate")
+              f"{100 * t['fail_either_2px_all']:8.1f} {100 * t['fail_either_2px_kept']:8.1f} {t['median_error_kept']:8.2f}")
+    print("kept = confidence >= 0.5; errors E_scale + E_trans in paper px; fail = > 10 px or no estimate; "
+          "2px = E_scale or E_trans > 2 px (bench robustness's failure)")
     if args.write_calibration:
         write_json_atomic(args.write_calibration, cal)
         print(f"calibration written to {args.write_calibration}")

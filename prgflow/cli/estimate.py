@@ -25,7 +25,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--model", default="resnet4-t2s2-large", help="shipped model name, run folder or .safetensors")
     p.add_argument("--fit", choices=FIT_MODES, default="crop")
     p.add_argument("--device", default=None, help="cpu, cuda, cuda:N or mps (default: cuda when available, else cpu)")
-    p.add_argument("--refine", action="store_true", help="polish the network's estimate with Lucas-Kanade (sub-pixel on textured images)")
+    p.add_argument("--refine", action=argparse.BooleanOptionalAction, default=True,
+                   help="polish the network's estimate with Lucas-Kanade and a global ZNCC search (the default "
+                        "estimator, docs/refinement.md); --no-refine gives the network alone")
     add_json_option(p, "the estimate (s, tx, ty, their pixels, confidence, model)")
     p.set_defaults(func=run)
 

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from prgflow.data import frozen_set
-from prgflow.metrics import pair_errors
+from prgflow.metrics import COMPONENT_THRESHOLD_PX as COMPONENT_FAIL_PX, pair_errors
 from prgflow.optional import pyplot
 from prgflow.refinement.confidence import (
     Calibration,
@@ -40,17 +40,21 @@ class ConfidenceBenchConfig:
 
 
 def score_set(estimator_name: str, set_name: str, n: int, source: str) -> tuple[np.ndarray, np.ndarray, tuple]:
-    """``(zncc [n], error [n], (g1, g2, preds))``: the ZNCC under each estimate, its ``E_scale + E_trans``
-    (inf = no estimate), and the grey patches ``[n, H, W]`` with the estimates (for the certifiability)."""
+    """``(zncc [n], (E_scale [n], E_trans [n]), (v1, v2, preds))``: the ZNCC under each estimate, its errors (inf =
+    no estimate), and the patches the score is taken on ``[n, H, W]`` (the refinement's alignment channel,
+    :func:`prgflow.refinement.hybrid.alignment_patches`) with the estimates (for the certifiability).
+
+    Every estimator gets the set's own pixels and converts them as it does everywhere; the score is taken on the
+    same channel for all of them, so one calibration serves every estimator."""
     from prgflow.baselines import get_baseline
+    from prgflow.refinement.hybrid import HybridConfig, alignment_patches
 
     fs = frozen_set(set_name, n, source)
-    g1, g2 = fs.inputs(True)
     base = get_baseline(estimator_name)
-    preds = np.stack([base.estimate(g1[k, ..., 0], g2[k, ..., 0]) for k in range(len(fs))])
-    zn = np.array([alignment_score(g1[k, ..., 0], g2[k, ..., 0], preds[k])[0] for k in range(len(fs))])
-    es, et = pair_errors(preds, fs.labels)
-    return zn, es + et, (g1[..., 0], g2[..., 0], preds)
+    preds = np.stack([base.estimate(fs.p1[k], fs.p2[k]) for k in range(len(fs))])
+    v1, v2 = alignment_patches(fs.p1, fs.p2, HybridConfig().align_channel)
+    zn = np.array([alignment_score(v1[k], v2[k], preds[k])[0] for k in range(len(fs))])
+    return zn, pair_errors(preds, fs.labels), (v1, v2, preds)
 
 
 def run_confidence_bench(cfg: ConfidenceBenchConfig, progress=lambda it, **kw: it) -> dict:
@@ -62,7 +66,8 @@ def run_confidence_bench(cfg: ConfidenceBenchConfig, progress=lambda it, **kw: i
     cal_z, cal_e = [], []
     jobs = [(e, s) for e in cfg.estimators for s in cfg.calibration_sets]
     for est, s in progress(jobs, desc="calibration"):
-        z, e, _ = score_set(est, s, cfg.n, cfg.calibration_source)  # the logistic is fitted on the ZNCC alone
+        z, (es, et), _ = score_set(est, s, cfg.n, cfg.calibration_source)  # the logistic is fitted on the ZNCC alone
+        e = es + et
         cal_z.append(z)
         cal_e.append(e)
     cal = fit_calibration(np.concatenate(cal_z), np.concatenate(cal_e), cfg.good_px,
@@ -71,10 +76,12 @@ def run_confidence_bench(cfg: ConfidenceBenchConfig, progress=lambda it, **kw: i
     tests = []
     jobs = [(e, s) for e in cfg.estimators for s in cfg.test_sets]
     for est, s in progress(jobs, desc="test"):
-        z, e, (g1, g2, preds) = score_set(est, s, cfg.n, cfg.test_source)
-        conf = confidence_from_zncc(z, cal, certifiability_batch(g1, g2, preds, cal))
+        z, (es, et), (v1, v2, preds) = score_set(est, s, cfg.n, cfg.test_source)
+        e = es + et
+        conf = confidence_from_zncc(z, cal, certifiability_batch(v1, v2, preds, cal))
         rows = reliability(conf, e, cfg.good_px)
         kept = conf >= 0.5
+        fail2 = (es > COMPONENT_FAIL_PX) | (et > COMPONENT_FAIL_PX)  # the robustness benchmark's failure
         tests.append({
             "estimator": est, "set": s, "n": len(z), "ece": expected_calibration_error(rows), "rows": rows,
             "zncc": z.tolist(), "error_px": np.where(np.isfinite(e), e, -1.0).tolist(),
@@ -82,6 +89,8 @@ def run_confidence_bench(cfg: ConfidenceBenchConfig, progress=lambda it, **kw: i
             "kept_share_conf_0.5": float(kept.mean()),
             "median_error_kept": float(np.median(e[kept])) if kept.any() else float("nan"),
             "failure_rate_all": float(np.mean(e > 10)), "failure_rate_kept": float(np.mean(e[kept] > 10)) if kept.any() else float("nan"),
+            "fail_either_2px_all": float(fail2.mean()),
+            "fail_either_2px_kept": float(fail2[kept].mean()) if kept.any() else float("nan"),
         })
     return {"calibration": cal.as_dict(), "config": cfg.__dict__, "tests": tests}
 

@@ -31,13 +31,12 @@ import numpy as np
 from prgflow.data.frozen import ALL_SET_NAMES, DEFAULT_N, DEFAULT_SEED, GAMMA_IDS, FrozenSet, frozen_set, parse_set_name
 from prgflow.data.pairs import CROP_SIZE
 from prgflow.errors import InputError
-from prgflow.metrics import accuracy, pair_errors, summarize
+from prgflow.metrics import COMPONENT_THRESHOLD_PX, accuracy, pair_errors, summarize
 from prgflow.registry import Registry
 from prgflow.simulation.camera import CameraNoise, degrade
 
 ROBUSTNESS_VERSION = 1  # bump when a perturbation's pixels change: cached rows of other versions are not reused
 DEFAULT_BASELINES = ("surf", "orb", "fft", "harris")
-COMPONENT_THRESHOLD_PX = 2.0  # a pair fails when E_scale or E_trans exceeds this (paper px)
 MAX_SEVERITY = 1.5  # 0 .. 1.5 x the paper's DA ranges; past 2 the contrast factor 1 - 0.5 k would turn negative
 # The convergence basin of the refinement (prgflow.refinement.hybrid's LK: 4 levels, 40/30/20/10 iterations, no
 # restarts), measured by measure_basin (`prgflow bench robustness --measure-basin`: the first 80 gamma1-clean

@@ -196,7 +196,7 @@ def reference_8bit() -> dict:
 
     path = tiny_model_dir() / "texture.png"
     write_image(path, textured())
-    return estimate_images(str(path), str(path), model=str(tiny_model_dir()))
+    return estimate_images(str(path), str(path), model=str(tiny_model_dir()), refine=False)
 
 
 def same_as_8bit(tmp: Path, outcome: Outcome) -> None:
@@ -224,7 +224,7 @@ def _shifted() -> np.ndarray:
 # --- the table ----------------------------------------------------------------------------------
 
 E = ("estimate", "{tmp}/a.png", "{tmp}/b.png")  # with the shipped model: every error fires before it loads
-M = ("--model", "{tmp}/model")
+M = ("--model", "{tmp}/model", "--no-refine")  # the small model's own estimate (the "-refined" cases add --refine)
 MJ = (*M, "--json")
 TEX = images(textured)
 RGB = lambda: np.repeat(textured()[..., None], 3, axis=-1)  # noqa: E731
