@@ -67,17 +67,25 @@ register(
     ),
     Entry(
         name="robustness", kind="benchmark",
-        summary="failure rates under DA severity and camera noise, Lucas-Kanade basin; 200 pairs a set",
-        outputs=results("robustness/robustness.json", "robustness/robustness.md", "robustness/robustness.png"),
-        steps=(prgflow(f"bench robustness --n 200 --estimators resnet4-t2s2-large resnet4-t2s2-large+lk --severity 0,0.5,1,1.5 "
-                       f"--camera-noise --measure-basin --fresh --json {R}/robustness/robustness.json "
-                       f"--md {R}/robustness/robustness.md --plot {R}/robustness/robustness.png"),),
-        quick=(prgflow(f"bench robustness --n 2 --estimators resnet4-t2s2-large resnet4-t2s2-large+lk --severity 0,1 "
-                       f"--camera-noise --measure-basin --fresh --json {R}/robustness/robustness.json "
-                       f"--md {R}/robustness/robustness.md --plot {R}/robustness/robustness.png"),),
-        weights=("resnet4-t2s2-large",), extras=("matplotlib",), minutes=20,
-        source="docs/results/robustness/robustness.md (header), docs/robustness.md",
-        note="--fresh added: the benchmark's own row cache (its --json) does not know the weights, so a rerun after "
+        summary="failure rates on every set, clean, DA and camera noise, 1000 pairs a set; then the severity sweep "
+                "and the Lucas-Kanade basin, 200 pairs a set",
+        outputs=results("robustness/robustness.json", "robustness/robustness.md",
+                        "robustness/sweep.json", "robustness/sweep.md", "robustness/sweep.png"),
+        steps=(prgflow(f"bench robustness --n 1000 --estimators resnet4-t2s2-large resnet4-t2s2-large+lk "
+                       f"--camera-noise --fresh --json {R}/robustness/robustness.json "
+                       f"--md {R}/robustness/robustness.md"),
+               prgflow(f"bench robustness --n 200 --estimators resnet4-t2s2-large resnet4-t2s2-large+lk --severity 0,0.5,1,1.5 "
+                       f"--camera-noise --measure-basin --fresh --json {R}/robustness/sweep.json "
+                       f"--md {R}/robustness/sweep.md --plot {R}/robustness/sweep.png")),
+        quick=(prgflow(f"bench robustness --n 2 --estimators resnet4-t2s2-large resnet4-t2s2-large+lk "
+                       f"--camera-noise --fresh --json {R}/robustness/robustness.json "
+                       f"--md {R}/robustness/robustness.md"),
+               prgflow(f"bench robustness --n 2 --estimators resnet4-t2s2-large resnet4-t2s2-large+lk --severity 0,1 "
+                       f"--camera-noise --measure-basin --fresh --json {R}/robustness/sweep.json "
+                       f"--md {R}/robustness/sweep.md --plot {R}/robustness/sweep.png")),
+        weights=("resnet4-t2s2-large",), extras=("matplotlib",), minutes=50,
+        source="docs/results/robustness/robustness.md, docs/results/robustness/sweep.md (headers), docs/robustness.md",
+        note="--fresh: the benchmark's own row cache (its --json) does not know the weights, so a rerun after "
              "new weights must not reuse it",
     ),
     Entry(
