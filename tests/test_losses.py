@@ -36,7 +36,7 @@ from prgflow.losses import (
 )
 from prgflow.losses.photometric import gaussian_kernel1d, separable_filter
 from prgflow.losses.robust import alpha_from_latent, latent_from_alpha
-from prgflow.losses.transforms import parse_transform
+from prgflow.losses.shorthand import parse_transform_expr as parse_transform
 
 torch.set_num_threads(1)
 X = torch.linspace(-3, 3, 61, dtype=torch.float64)

@@ -34,6 +34,7 @@ from functools import lru_cache
 import cv2
 import numpy as np
 
+from prgflow.data.image_size import ensure_min_side
 from prgflow.errors import DataError
 
 log = logging.getLogger(__name__)
@@ -215,8 +216,6 @@ class DebianPhotoSource:
         return len(self.images)
 
     def load(self, index: int) -> np.ndarray | None:
-        from prgflow.data.sources import ensure_min_side  # sources imports this module
-
         img = self.images[index]
         return img.copy() if min(img.shape[:2]) >= self.min_side else ensure_min_side(img, self.min_side)
 

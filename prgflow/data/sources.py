@@ -28,6 +28,7 @@ import cv2
 import numpy as np
 
 from prgflow.data.debian_photos import debian_photos_source
+from prgflow.data.image_size import ensure_min_side
 from prgflow.data.embedded import embedded_photo_paths
 from prgflow.data.procedural import procedural_image
 from prgflow.errors import DataError
@@ -82,16 +83,6 @@ def read_image_rgb(path: str) -> np.ndarray:
     elif img.ndim == 3 and img.shape[-1] == 4:
         img = cv2.cvtColor(img, cv2.COLOR_BGRA2RGB)
     return to_rgb_uint8(img)
-
-
-def ensure_min_side(img: np.ndarray, min_side: int) -> np.ndarray:
-    """Upscale (keeping aspect) so that the short side is at least ``min_side``."""
-    short = min(img.shape[:2])
-    if short >= min_side:
-        return img
-    f = min_side / short
-    size = (max(min_side, round(img.shape[1] * f)), max(min_side, round(img.shape[0] * f)))
-    return cv2.resize(img, size, interpolation=cv2.INTER_CUBIC)
 
 
 @dataclass

@@ -155,13 +155,6 @@ class TransformExpr:
         return self.kind if self.arg is None else f"{self.kind}({self.arg})"
 
 
-def parse_transform(text: str) -> TransformExpr:
-    """``"Z(I)"`` -> ``TransformExpr("Z", TransformExpr("I"))`` (via the loss-shorthand parser)."""
-    from prgflow.losses.shorthand import parse_transform_expr
-
-    return parse_transform_expr(text)
-
-
 # --- the network's input representation (paper Table "DiffInputs") ----------------------
 
 NETWORK_INPUTS = ("I", "G", "Z(I)", "Z(G)")

@@ -89,18 +89,14 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import time
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 from scipy.stats import chi2
 
 from prgflow.errors import ConfigError, InputError
 from prgflow.odometry.quaternion import quat_to_matrix
-
-if TYPE_CHECKING:
-    from prgflow.odometry.pipeline import OdometryResult
 
 GRAVITY_W = np.array([0.0, 0.0, -9.81])  # m/s^2, world z up
 FUSIONS = ("none", "eskf")
@@ -371,33 +367,3 @@ def _check(
     return t, d, np.nan_to_num(w, nan=0.0), h, imu_t, f_B, R_imu, p0
 
 
-def fuse_odometry(
-    result: OdometryResult, imu_t: np.ndarray, accel_B: np.ndarray, W_R_B_imu: np.ndarray, range_m: np.ndarray,
-    range_known: np.ndarray, config: FusionConfig = FusionConfig(), z_source: str = "altimeter",
-) -> OdometryResult:
-    """An :class:`~prgflow.odometry.pipeline.OdometryResult` with ``pos`` and ``vel``
-    replaced by the ESKF's (same frame times, world frame and start point) and
-    ``fusion`` set to the :class:`FusionResult`.
-
-    ``range_m`` / ``range_known``: ``[N]`` gated range at the frame times and its
-    validity (:func:`prgflow.odometry.altimeter.altitude_at`); the height is
-    ``range * (W_R_B)_zz`` with the frame attitude of ``result.quat``.  The
-    pair confidence is ``result.confidence`` (None: 1, and 0 for failed pairs).
-    ``z_source`` as the pipeline's: ``"auto"``/``"altimeter"`` use a pair's
-    vertical displacement (the zoom) only where the altimeter is unknown at either
-    end (as the dead-reckoning does), ``"flow"`` always, beside the altimeter.
-    """
-    t0 = time.perf_counter()
-    dt = np.diff(result.t)
-    confidence = getattr(result, "confidence", None)  # per-pair quality, when the pipeline scores pairs
-    conf = np.ones(len(dt)) if confidence is None else np.asarray(confidence, float).copy()
-    conf[np.asarray(result.failed, bool)] = 0.0
-    known = np.asarray(range_known, bool)
-    R_f = quat_to_matrix(result.quat)
-    heights = np.where(known, np.asarray(range_m, float) * R_f[:, 2, 2], np.nan)
-    use_z = np.ones(len(dt), bool) if z_source == "flow" else ~(known[:-1] & known[1:])
-    fused = eskf_fuse(result.t, result.vel * dt[:, None], conf, heights, imu_t, accel_B, W_R_B_imu, result.pos[0],
-                      config, use_z)
-    seconds = {**result.seconds, "fusion": time.perf_counter() - t0}
-    return dataclasses.replace(result, pos=fused.pos, vel=np.diff(fused.pos, axis=0) / dt[:, None],
-                               seconds=seconds, fusion=fused)

@@ -15,6 +15,7 @@ used frame is loaded and downscaled once.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import time
 from dataclasses import dataclass, field
@@ -35,7 +36,7 @@ from prgflow.odometry.derotate import (
     relative_rotation,
 )
 from prgflow.odometry.flow_estimators import FlowEstimator, PatchPair
-from prgflow.odometry.fusion import FUSIONS, FusionConfig, FusionResult, fuse_odometry
+from prgflow.odometry.fusion import FUSIONS, FusionConfig, FusionResult, eskf_fuse
 from prgflow.odometry.madgwick import MadgwickConfig, madgwick_batch
 from prgflow.odometry.quaternion import matrix_to_quat, quat_slerp, quat_to_matrix
 from prgflow.odometry.refine import gravity_only_accel, linear_acceleration, rederotate_warps
@@ -167,7 +168,7 @@ def run_odometry(log: FlightLog, estimator: FlowEstimator, config: PipelineConfi
         issues=merge_issues(log.issues, issues),
     )
     if config.fusion == "eskf":  # replaces pos/vel by the filter's; same times, frame and start
-        result = fuse_odometry(result, log.imu_t, log.accel, quat_to_matrix(q_imu), rng, known, config.fusion_config, z_source)
+        result = _fuse_odometry(result, log.imu_t, log.accel, quat_to_matrix(q_imu), rng, known, config.fusion_config, z_source)
     return result
 
 
@@ -364,3 +365,35 @@ def _depths(measured: np.ndarray, zoom: np.ndarray) -> np.ndarray:
             s = zoom[k - 1]
             depth[k] = depth[k - 1] / (1 + s) if np.isfinite(s) and s > -0.5 else depth[k - 1]
     return depth
+
+
+def _fuse_odometry(
+    result: OdometryResult, imu_t: np.ndarray, accel_B: np.ndarray, W_R_B_imu: np.ndarray, range_m: np.ndarray,
+    range_known: np.ndarray, config: FusionConfig = FusionConfig(), z_source: str = "altimeter",
+) -> OdometryResult:
+    """An :class:`OdometryResult` with ``pos`` and ``vel``
+    replaced by the ESKF's (same frame times, world frame and start point) and
+    ``fusion`` set to the :class:`FusionResult`.
+
+    ``range_m`` / ``range_known``: ``[N]`` gated range at the frame times and its
+    validity (:func:`prgflow.odometry.altimeter.altitude_at`); the height is
+    ``range * (W_R_B)_zz`` with the frame attitude of ``result.quat``.  The
+    pair confidence is ``result.confidence`` (None: 1, and 0 for failed pairs).
+    ``z_source`` as the pipeline's: ``"auto"``/``"altimeter"`` use a pair's
+    vertical displacement (the zoom) only where the altimeter is unknown at either
+    end (as the dead-reckoning does), ``"flow"`` always, beside the altimeter.
+    """
+    t0 = time.perf_counter()
+    dt = np.diff(result.t)
+    confidence = getattr(result, "confidence", None)  # per-pair quality, when the pipeline scores pairs
+    conf = np.ones(len(dt)) if confidence is None else np.asarray(confidence, float).copy()
+    conf[np.asarray(result.failed, bool)] = 0.0
+    known = np.asarray(range_known, bool)
+    R_f = quat_to_matrix(result.quat)
+    heights = np.where(known, np.asarray(range_m, float) * R_f[:, 2, 2], np.nan)
+    use_z = np.ones(len(dt), bool) if z_source == "flow" else ~(known[:-1] & known[1:])
+    fused = eskf_fuse(result.t, result.vel * dt[:, None], conf, heights, imu_t, accel_B, W_R_B_imu, result.pos[0],
+                      config, use_z)
+    seconds = {**result.seconds, "fusion": time.perf_counter() - t0}
+    return dataclasses.replace(result, pos=fused.pos, vel=np.diff(fused.pos, axis=0) / dt[:, None],
+                               seconds=seconds, fusion=fused)

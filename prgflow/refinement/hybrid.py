@@ -36,13 +36,13 @@ Convention: labels ``h = [s, tx, ty]`` as :mod:`prgflow.data.pairs` (P1 -> P2).
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from prgflow.baselines.base import Baseline, BaselineCard, as_grey_patch
-from prgflow.errors import InputError, RegistryError
+from prgflow.baselines import BASELINES
+from prgflow.baselines.base import as_grey_patch
+from prgflow.errors import InputError
 from prgflow.refinement.lucas_kanade import LKConfig, LKResult, _Prepared, _refine_prepared, _score_prepared
 from prgflow.refinement.search import SearchConfig, search_starts
 
@@ -76,13 +76,11 @@ class RefinedEstimator:
     """Wraps anything with ``estimate(p1, p2)`` on batches ``[N, H, W, C]`` (``batched=True``) or single pairs."""
 
     def __init__(self, inner: object, name: str, batched: bool, config: HybridConfig = HybridConfig()) -> None:
-        from prgflow.baselines import get_baseline
-
         self.inner = inner
         self.name = name
         self.batched = batched
         self.config = config
-        self._restarts = [(r, get_baseline(r)) for r in config.restarts]
+        self._restarts = [(r, BASELINES.get(r)()) for r in config.restarts]  # classical baselines only
 
     def _inner_estimates(self, g1: np.ndarray, g2: np.ndarray) -> np.ndarray:
         if self.batched:
@@ -222,62 +220,3 @@ def describe_rescue(config: HybridConfig) -> str:
     if config.zoom_starts:
         parts.append("zoom starts " + ", ".join(f"{z:+g}" for z in config.zoom_starts))
     return "; ".join(parts) if parts else "no restarts"
-
-
-class RefinedBaseline(Baseline):
-    """A :class:`RefinedEstimator` as a classical-registry entry (one pair at a time), e.g. ``resnet4-t2s2-large+lk``."""
-
-    def __init__(self, inner_name: str, config: HybridConfig = HybridConfig()) -> None:
-        inner, batched, what = resolve_inner(inner_name)
-        self.refined = RefinedEstimator(inner, inner_name + REFINE_SUFFIX, batched, config)
-        self.card = BaselineCard(
-            inner_name + REFINE_SUFFIX, "",
-            f"{what}, refined by inverse-compositional Lucas-Kanade on the pseudo-similarity "
-            f"(pyramid of {config.lk.levels}, the finest {config.fine_levels} when the start's ZNCC >= "
-            f"{config.fine_start_zncc}, Huber weights, gain/bias projected out); "
-            f"{describe_rescue(config)} below ZNCC {config.accept_zncc}",
-        )
-
-    def estimate_grey(self, g1: np.ndarray, g2: np.ndarray) -> np.ndarray:
-        return self.refined.estimate_with_score(g1[None], g2[None]).h[0]
-
-
-def is_network_name(name: str) -> bool:
-    """A shipped network's name, a run folder or a ``.safetensors`` file."""
-    from prgflow.estimator import Estimator
-
-    if name.endswith(".safetensors") or os.path.isdir(name):
-        return True
-    return name in [m["name"] for m in Estimator.list_pretrained()]
-
-
-def resolve_inner(name: str) -> tuple[object, bool, str]:
-    """``(estimator, batched, description)`` for a classical baseline or a pretrained network name/path."""
-    from prgflow.baselines import BASELINES, get_baseline
-
-    if name in BASELINES:
-        return get_baseline(name), False, f"classical {name}"
-    if not is_network_name(name):
-        from prgflow.baselines import list_baselines
-        from prgflow.estimator import Estimator
-
-        nets = ", ".join(m["name"] for m in Estimator.list_pretrained())
-        raise RegistryError(f"cannot refine {name!r}: not a classical baseline ({', '.join(list_baselines())}) "
-                            f"nor a pretrained network ({nets}) nor a checkpoint path")
-    from prgflow.estimator import Estimator
-
-    est = Estimator.from_pretrained(name)
-    return est, True, f"network {est.name}"
-
-
-class NetworkBaseline(Baseline):
-    """A pretrained network as a registry entry (one pair per call), for side-by-side tables."""
-
-    def __init__(self, name: str) -> None:
-        from prgflow.estimator import Estimator
-
-        self.net = Estimator.from_pretrained(name)
-        self.card = BaselineCard(name, "", f"network {self.net.name} (PyTorch, one pair per call)")
-
-    def estimate_grey(self, g1: np.ndarray, g2: np.ndarray) -> np.ndarray:
-        return np.asarray(self.net.estimate(g1[None, ..., None], g2[None, ..., None]), float).reshape(3)
