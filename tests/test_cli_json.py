@@ -211,7 +211,7 @@ CASES = [
     Case("models", argv("models", "--pattern", "vanilla4-t2s2-small-half"), "FLOPs", rows_with("name", "params", "gflops")),
     Case("estimate", _estimate, "confidence", has("s", "tx", "ty", "confidence")),
     Case("eval", argv("eval", "identity", "--n", "3", "--sets", "gamma1-clean"), "identity", rows_with("model", "set", "e_scale"),
-         timings=("ms_per_pair",)),
+         timings=("ms_per_pair", "ms_wall_per_pair")),
     Case("bench classical", argv("bench", "classical", "--n", "2", "--methods", "identity", "--gammas", "gamma1"),
          "Classical baselines", rows_with("method", "gamma", "e_scale"), exact=False),
     Case("bench pairs", argv("bench", "pairs", "--seconds", "0.01", "--batch-size", "1", "--source", "embedded:test"),

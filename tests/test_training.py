@@ -15,7 +15,8 @@ from safetensors.torch import load_file
 
 from prgflow.data.frozen import frozen_set
 from prgflow.errors import CheckpointError, ConfigError
-from prgflow.evaluation.deep import evaluate_model
+from prgflow.estimators.network import module_network
+from prgflow.evaluation.evaluate import evaluate
 from prgflow.metrics import summarize
 from prgflow.models import create_model
 from prgflow.training import TrainConfig, config_from_dict, load_config, train
@@ -50,7 +51,7 @@ def test_short_training_beats_identity(tmp_path):
     model = create_model("vanilla", "small", "PSx1")
     load_weights(model, str(tmp_path / "run" / "best.safetensors"))
     fs = frozen_set("gamma1-clean", 200)
-    row = evaluate_model(model, [fs], grey=True)[0]
+    row = evaluate(module_network(model, "short run"), [fs], progress=False)[0].as_dict()
     ident = summarize(np.zeros_like(fs.labels), fs.labels)
     print("short run:", row["e_scale"], row["e_trans"], "identity:", ident.e_scale, ident.e_trans)
     # in 400 steps the translation error falls well below identity (about 0.68x here);

@@ -19,6 +19,8 @@ import shlex
 import sys
 from dataclasses import replace
 
+from prgflow.table import Col, markdown_lines
+
 PERTURBATION_AXIS = {"da": "severity k: k x the paper's DA ranges", "camera": "severity k: k x the flight camera's blur and noise"}
 
 
@@ -215,20 +217,28 @@ def _pct(x: object) -> str:
     return "-" if x is None else f"{100 * x:.1f} %"
 
 
+def _basin(r: dict) -> str:
+    return _pct(r["basin_share"]) + ("" if r["basin_of"] == r["method"] else f" ({r['basin_of']})")
+
+
+def _pair(a: str, b: str):
+    return lambda r: f"{_num(r[a])} / {_num(r[b])}"
+
+
+DETAIL_COLUMNS = (
+    Col("method", "method"), Col(_pair("e_scale", "e_trans"), "median E_scale / E_trans"),
+    Col(_pair("e_scale_mean", "e_trans_mean"), "mean E_scale / E_trans"), Col(lambda r: _num(r["accuracy"], 1), "A"),
+    Col(lambda r: _pct(r["fail_scale"]), "fail E_s > t"), Col(lambda r: _pct(r["fail_trans"]), "fail E_t > t"),
+    Col(lambda r: f"**{_pct(r['fail_either'])}**", "**fail either > t**"),
+    Col(lambda r: _pct(r["failure_rate_sum_10px"]), "fail sum > 10 or none"),
+    Col(lambda r: _pct(r["no_estimate_rate"]), "no estimate"), Col(_basin, "start in basin"),
+    Col(lambda r: _num(r["ms_per_pair"], 1), "ms/pair"),
+)
+
+
 def detail_table(rows: list[dict]) -> list[str]:
     """One Markdown table (the rows of one set)."""
-    out = ["| method | median E_scale / E_trans | mean E_scale / E_trans | A | fail E_s > t | fail E_t > t | "
-           "**fail either > t** | fail sum > 10 or none | no estimate | start in basin | ms/pair |",
-           "|---|---|---|---|---|---|---|---|---|---|---|"]
-    for r in rows:
-        basin = _pct(r["basin_share"]) + ("" if r["basin_of"] == r["method"] else f" ({r['basin_of']})")
-        out.append(
-            f"| {r['method']} | {_num(r['e_scale'])} / {_num(r['e_trans'])} | {_num(r['e_scale_mean'])} / "
-            f"{_num(r['e_trans_mean'])} | {_num(r['accuracy'], 1)} | {_pct(r['fail_scale'])} | {_pct(r['fail_trans'])} | "
-            f"**{_pct(r['fail_either'])}** | {_pct(r['failure_rate_sum_10px'])} | {_pct(r['no_estimate_rate'])} | "
-            f"{basin} | {_num(r['ms_per_pair'], 1)} |"
-        )
-    return out
+    return markdown_lines(rows, DETAIL_COLUMNS)
 
 
 def sweep_table(rows: list[dict], motion: str, perturbation: str) -> list[str]:
@@ -239,11 +249,9 @@ def sweep_table(rows: list[dict], motion: str, perturbation: str) -> list[str]:
     if not cs:
         return []
     sev = sorted({k for c in cs for k in c.severity})
-    out = ["| method | " + " | ".join(f"k = {k:g}" for k in sev) + " |", "|---|" + "---|" * len(sev)]
-    for c in cs:
-        at = dict(zip(c.severity, c.fail_either))
-        out.append(f"| {c.method} | " + " | ".join(_pct(at.get(k)) for k in sev) + " |")
-    return out
+    cols = [Col("method", "method"),
+            *(Col(lambda c, k=k: _pct(dict(zip(c.severity, c.fail_either)).get(k)), f"k = {k:g}") for k in sev)]
+    return markdown_lines(cs, cols)
 
 
 def report_markdown(rows: list[dict], doc: dict, cfg, plot: str = "") -> str:

@@ -24,6 +24,7 @@ import numpy as np
 
 from prgflow.errors import DeployError
 from prgflow.optional import require
+from prgflow.table import Col, markdown_lines, percent
 
 
 @dataclass(frozen=True)
@@ -109,6 +110,6 @@ PROFILERS = {"onnxruntime": profile_onnxruntime, "openvino": profile_openvino}
 def profile_markdown(rows: list[OpTime], title: str) -> str:
     total = sum(r.us_per_run for r in rows) or 1.0
     lines = [f"### {title}", "", f"Kernel time per run: {total:.0f} us (profiling overhead included; read the shares).", "",
-             "| operator | us per run | share | nodes |", "|---|---|---|---|"]
-    lines += [f"| {r.op} | {r.us_per_run:.1f} | {100 * r.us_per_run / total:.1f} % | {r.nodes} |" for r in rows]
+             *markdown_lines(rows, (Col("op", "operator"), Col("us_per_run", "us per run", ".1f"),
+                                    Col(lambda r: r.us_per_run / total, "share", percent()), Col("nodes", "nodes")))]
     return "\n".join(lines) + "\n"

@@ -13,6 +13,8 @@ from typing import Callable
 
 import numpy as np
 
+from prgflow.table import Col, markdown_lines, yes_no
+
 PRECISION_LIMIT_PX = 0.3  # the deployment target: at most this much median error against fp32
 
 
@@ -20,21 +22,23 @@ def runtime_accuracy(runners: Mapping[str, Callable[[np.ndarray], np.ndarray]], 
                      sets: tuple[str, ...] | None = None) -> list[dict]:
     """Rows ``{set, runtime, n, e_scale, e_trans, delta_e_scale, delta_e_trans, within_limit}``.
 
-    ``runners``: name -> ``fn(x [B, 2C, 128, 128]) -> [B, 3]``, the first is the reference.
+    ``runners``: name -> ``fn(x [B, 2C, 128, 128]) -> [B, 3]``, the first is the reference.  Each runs
+    through the one evaluation (:func:`prgflow.evaluation.evaluate.evaluate`, as ``NET@RUNTIME``: the set's
+    luma for a grey network), a whole set per call.
     """
     from prgflow.data import SET_NAMES, frozen_set
-    from prgflow.deploy.runtimes import network_input
-    from prgflow.metrics import summarize
+    from prgflow.estimators.runtime import runner_estimator
+    from prgflow.evaluation.evaluate import evaluate
 
     if not runners:
         raise ValueError("need at least one runtime")
+    estimators = {rt: runner_estimator(rt, fn, grey=in_channels == 1) for rt, fn in runners.items()}
     rows = []
     for name in sets or SET_NAMES:
         fs = frozen_set(name, n=n)
-        x = network_input(*fs.inputs(grey=in_channels == 1))
         ref = None
-        for rt, fn in runners.items():
-            s = summarize(fn(x), fs.labels)
+        for rt, est in estimators.items():
+            (s,) = evaluate(est, [fs], batch=len(fs), progress=False)
             if ref is None:
                 ref = s
             d_s, d_t = s.e_scale - ref.e_scale, s.e_trans - ref.e_trans
@@ -43,14 +47,17 @@ def runtime_accuracy(runners: Mapping[str, Callable[[np.ndarray], np.ndarray]], 
     return rows
 
 
+ACCURACY_COLUMNS = (
+    Col("set", "set"), Col("runtime", "runtime"), Col("e_scale", "E_scale", ".2f"), Col("e_trans", "E_trans", ".2f"),
+    Col("delta_e_scale", "dE_scale", "+.2f"), Col("delta_e_trans", "dE_trans", "+.2f"),
+    Col("within_limit", "within limit", yes_no),
+)
+
+
 def runtime_accuracy_markdown(rows: list[dict], model: str, machine: str, command: str) -> str:
     ref = rows[0]["runtime"] if rows else "-"
     lines = [f"### Accuracy by runtime: {model}", "",
              f"Frozen held-out sets, {rows[0]['n'] if rows else 0} pairs each; median errors in paper px; "
              f"changes against `{ref}`; limit +{PRECISION_LIMIT_PX} px. Machine: {machine}.", "",
-             f"Command: `{command}`", "",
-             "| set | runtime | E_scale | E_trans | dE_scale | dE_trans | within limit |", "|---|---|---|---|---|---|---|"]
-    for r in rows:
-        lines.append(f"| {r['set']} | {r['runtime']} | {r['e_scale']:.2f} | {r['e_trans']:.2f} | {r['delta_e_scale']:+.2f} | "
-                     f"{r['delta_e_trans']:+.2f} | {'yes' if r['within_limit'] else 'no'} |")
+             f"Command: `{command}`", "", *markdown_lines(rows, ACCURACY_COLUMNS)]
     return "\n".join(lines) + "\n"

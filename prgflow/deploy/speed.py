@@ -41,6 +41,7 @@ import numpy as np
 
 from prgflow.errors import DeployError, InputError
 from prgflow.io_utils import dumps_strict
+from prgflow.table import Col, markdown_lines
 
 log = logging.getLogger(__name__)
 
@@ -335,26 +336,35 @@ def _isa_worker(job: dict) -> list[dict]:
     return out
 
 
+def _gflops(r: dict) -> str:
+    return f"{r['achieved_gflops']:.1f} ({r['sgemm_peak_gflops']:.0f})" if "achieved_gflops" in r else "-"
+
+
+def _peak_pct(r: dict) -> str:
+    pf = r.get("peak_fraction")
+    if pf is None and "achieved_gflops" in r and r.get("sgemm_peak_gflops"):
+        pf = r["achieved_gflops"] / r["sgemm_peak_gflops"]  # rows of runs before the column existed
+    return f"{100 * pf:.1f}" if isinstance(pf, (int, float)) and np.isfinite(pf) else "-"
+
+
+SPEED_COLUMNS = (
+    Col("model", "model"), Col("runtime", "runtime"), Col("isa", "ISA"), Col("threads", "threads"), Col("batch", "batch"),
+    Col("pairs_per_s", "pairs/s", ".0f"),
+    Col(lambda r: f"{r['x_orb']:.2f}" if isinstance(r.get("x_orb"), (int, float)) else "-", "x ORB"),
+    Col(lambda r: f"{r['latency_ms']:.3f} ({r['latency_p10_ms']:.3f}-{r['latency_p90_ms']:.3f})", "latency ms (p10-p90)"),
+    Col(_gflops, "GFLOP/s (SGEMM peak)"), Col(_peak_pct, "% peak"),
+    Col(lambda r: r.get("notes", "") if r.get("kind") == "pipeline" else "", "notes"),
+)
+
+
 def rows_to_markdown(rows: list[dict], machine: str) -> str:
     """Batch-1 and batched tables: pairs/s (median) and latency spread, one line per row.
 
     ``% peak`` = achieved GFLOP/s over the measured SGEMM peak (in brackets); ``x ORB`` = pairs/s over ORB's in
     the same run; a pipeline row gives input frames/s in its notes column."""
     order = {"deep": 0, "classical": 1, "pipeline": 2}
-    out = [f"Machine: {machine}", "",
-           "| model | runtime | ISA | threads | batch | pairs/s | x ORB | latency ms (p10-p90) | GFLOP/s (SGEMM peak) | % peak | notes |",
-           "|---|---|---|---|---|---|---|---|---|---|---|"]
-    for r in sorted(rows, key=lambda r: (order.get(r.get("kind"), 3), r["model"], r["batch"], r["threads"], r["runtime"], r["isa"])):
-        gf = f"{r['achieved_gflops']:.1f} ({r['sgemm_peak_gflops']:.0f})" if "achieved_gflops" in r else "-"
-        pf = r.get("peak_fraction")
-        if pf is None and "achieved_gflops" in r and r.get("sgemm_peak_gflops"):
-            pf = r["achieved_gflops"] / r["sgemm_peak_gflops"]  # rows of runs before the column existed
-        pct = f"{100 * pf:.1f}" if isinstance(pf, (int, float)) and np.isfinite(pf) else "-"
-        x_orb = f"{r['x_orb']:.2f}" if isinstance(r.get("x_orb"), (int, float)) else "-"
-        notes = r.get("notes", "") if r.get("kind") == "pipeline" else ""
-        out.append(f"| {r['model']} | {r['runtime']} | {r['isa']} | {r['threads']} | {r['batch']} | {r['pairs_per_s']:.0f} | "
-                   f"{x_orb} | {r['latency_ms']:.3f} ({r['latency_p10_ms']:.3f}-{r['latency_p90_ms']:.3f}) | {gf} | {pct} | {notes} |")
-    return "\n".join(out) + "\n"
+    rows = sorted(rows, key=lambda r: (order.get(r.get("kind"), 3), r["model"], r["batch"], r["threads"], r["runtime"], r["isa"]))
+    return "\n".join([f"Machine: {machine}", "", *markdown_lines(rows, SPEED_COLUMNS)]) + "\n"
 
 
 def rows_to_csv(rows: list[dict]) -> str:

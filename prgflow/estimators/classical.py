@@ -78,3 +78,10 @@ class PairBaseline(Baseline):
 
     def estimate_grey(self, g1: np.ndarray, g2: np.ndarray) -> np.ndarray:
         return np.asarray(self.estimator.estimate(g1[None], g2[None]), np.float64).reshape(3)
+
+
+def baseline_card(estimator) -> BaselineCard:
+    """The paper-table card of any :class:`PairEstimator`: a classical baseline's own (its row of the paper's
+    TradMethods table), else its name and description (as :class:`PairBaseline` gives it)."""
+    card = getattr(getattr(estimator, "inner", None), "card", None)
+    return card if isinstance(card, BaselineCard) else BaselineCard(estimator.name, "", estimator.card.description)

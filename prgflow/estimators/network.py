@@ -71,6 +71,23 @@ def random_network(arch: str, size: str, warps: str, resolution: int, name: str,
     return NetworkEstimator(est, _card(name, spec, False, f"untrained architecture (random weights, seed {seed})"))
 
 
+def module_network(model, name: str) -> NetworkEstimator:
+    """An in-memory PRGFlow module (a run being trained, evaluated or published) as a :class:`NetworkEstimator`.
+
+    ``model`` must carry its ``spec`` (:func:`prgflow.models.create_model` sets it); it runs on the device
+    its parameters are on, and its train / eval mode is left to the caller.
+    """
+    from prgflow.errors import InputError
+    from prgflow.estimator import Estimator
+
+    spec = getattr(model, "spec", None)
+    if spec is None:
+        raise InputError(f"{name}: the module has no .spec; build it with prgflow.models.create_model")
+    device = next(model.parameters()).device
+    est = Estimator(model, spec, name, device, {})
+    return NetworkEstimator(est, _card(name, spec, True, f"network {name}"))
+
+
 def loaded_model(net: NetworkEstimator):
     """The deploy view of a network (:class:`prgflow.deploy.loading.LoadedModel`): module, name, channels, gamma."""
     from prgflow.deploy.loading import LoadedModel

@@ -56,6 +56,14 @@ class RefinedPairEstimator:
     def estimate(self, p1: np.ndarray, p2: np.ndarray) -> np.ndarray:
         return self.estimate_with_zncc(p1, p2)[0]
 
+    def estimate_with_starts(self, p1: np.ndarray, p2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(h [N, 3], start [N])``: the refined labels (as :meth:`estimate`) and which start won each pair
+        (object array: ``"inner"``, ``"search"``, a restart's name; :class:`~prgflow.refinement.hybrid.HybridEstimate`)."""
+        a, b = flat_pair(p1, p2)
+        u1, u2 = (np.round(x * 255.0).astype(np.uint8) for x in (a, b))
+        res = self.inner.estimate_with_score(u1, u2)
+        return res.h, res.source
+
     def __repr__(self) -> str:
         return f"RefinedPairEstimator({self.name!r})"
 

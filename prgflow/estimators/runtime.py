@@ -41,13 +41,13 @@ class RuntimeEstimator:
     def __init__(self, runner, network, card: EstimatorCard) -> None:
         self.runner = runner
         self.inner = runner
-        self.network = network  # the NetworkEstimator it was exported from
+        self.network = network  # the NetworkEstimator it was exported from (None: a bare runner, runner_estimator)
         self.card = card
         self.name = card.name
 
     def estimate(self, p1: np.ndarray, p2: np.ndarray) -> np.ndarray:
         a, b = flat_pair(p1, p2)
-        grey = self.network.card.grey
+        grey = self.card.grey  # the network's
         x = np.concatenate([match_channels(a, grey), match_channels(b, grey)], axis=-1).transpose(0, 3, 1, 2)
         return np.asarray(self.runner(np.ascontiguousarray(x, np.float32)), np.float64).reshape(len(a), 3)
 
@@ -66,3 +66,11 @@ def runtime_estimator(name: str, network, runtime: str, runtime_config=None) -> 
                          parts=(*nc.parts, runtime), resolution=nc.resolution, grey=nc.grey, trained=nc.trained,
                          blank=nc.blank, requires=runtime_packages(runtime))
     return RuntimeEstimator(runner, network, card)
+
+
+def runner_estimator(name: str, runner, grey: bool) -> RuntimeEstimator:
+    """A bare runner (``fn(x [N, 2C, 128, 128] float32) -> [N, 3]``, e.g. a deploy Runner of an exported graph)
+    as a :class:`PairEstimator`; ``grey``: whether the network behind it takes luma (``C = 1``)."""
+    card = EstimatorCard(name, "runtime", f"runner {name} of an exported network", parts=(name,), grey=grey,
+                         blank="finite")
+    return RuntimeEstimator(runner, None, card)

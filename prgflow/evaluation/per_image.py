@@ -27,13 +27,3 @@ def per_image_rows(pred: np.ndarray, fs: FrozenSet, row: dict) -> list[dict]:
         if mask.any():
             rows.append({**row, "image": name, **summarize(pred[mask, :3], fs.labels[mask]).as_dict()})
     return rows
-
-
-def set_rows(model: str, fs: FrozenSet, pred: np.ndarray, per_image: bool = False, **extra) -> list[dict]:
-    """The evaluation rows of one set: the whole set's (``extra`` keys after the summary), then, with
-    ``per_image``, one per source image."""
-    head = {"model": model, "set": fs.name, "gamma": fs.gamma, "da": fs.da, "source": fs.source}
-    rows = [{**head, **summarize(pred[:, :3], fs.labels).as_dict(), **extra}]
-    if per_image:
-        rows.extend(per_image_rows(pred, fs, head))
-    return rows

@@ -324,12 +324,13 @@ Predictor = Callable[[str, FrozenSet], tuple[np.ndarray, float, float]]
 
 def predict_frozen(method: str, fs: FrozenSet) -> tuple[np.ndarray, float, float]:
     """Predictions ``[N, 3]``, CPU and wall ms per pair of one method, one thread, one pair a call
-    (:func:`prgflow.evaluation.classical.predict_set`: networks and ``NAME+lk`` included). Each method gets the
-    set's own pixels (RGB, or grey under camera noise) and converts them as it does everywhere: the classical
-    methods and the networks to luma, a refinement aligns on max(R, G, B)."""
-    from prgflow.evaluation.classical import predict_set
+    (:func:`prgflow.evaluation.evaluate.predict`: networks and ``NAME+lk`` included).  Each method gets the
+    set's own pixels (RGB, or grey under camera noise) by its kind's rule: the classical methods convert
+    them to luma, the networks get the set's luma, a refinement aligns on max(R, G, B)."""
+    from prgflow.evaluation.evaluate import predict
 
-    return predict_set(method, fs.p1, fs.p2)
+    p = predict(method, fs, one_pair_per_call=True)
+    return p.h, p.ms_per_pair, p.ms_wall_per_pair
 
 
 def inner_of(method: str) -> str | None:

@@ -23,7 +23,8 @@ import torch
 
 from prgflow.data.frozen import FrozenSet, frozen_set
 from prgflow.errors import ConfigError
-from prgflow.evaluation.deep import evaluate_model
+from prgflow.estimators.network import module_network
+from prgflow.evaluation.evaluate import evaluate
 from prgflow.experiments.run_lock import run_lock
 from prgflow.experiments.spec import Column, Row, RunSpec, TableSpec
 from prgflow.io_utils import write_json_atomic
@@ -174,9 +175,7 @@ class Runner:
         model = self.load_model(spec)
         in_ch = 1 if spec.grey else 3
         fs = represent(self.frozen(set_name), test_input, in_ch)
-        t0 = time.perf_counter()
-        row = evaluate_model(model, [fs], grey=False, name=spec.describe())[0]
-        row["ms_per_pair"] = 1000 * (time.perf_counter() - t0) / len(fs)
+        row = evaluate(module_network(model, spec.describe()), [fs], progress=False)[0].as_dict()
         row["params_m"] = count_params(model) / 1e6
         row["flops_g"] = count_flops(model, in_ch) / 1e9
         row["test_input"] = test_input

@@ -20,6 +20,7 @@ import json
 from dataclasses import dataclass, field
 
 from prgflow.errors import ConfigError
+from prgflow.paper import IDENTITY
 
 METHODS = ("scratch", "distill", "projection")
 
@@ -142,4 +143,4 @@ def paper_errors(es1, es2, et1, et2, flops=None, params=None) -> dict:
     return out
 
 
-IDENTITY_PAPER = paper_errors(11.4, 22.8, 10.3, 20.4)
+IDENTITY_PAPER = paper_errors(*IDENTITY)  # the identity row every error table of the paper starts with (prgflow.paper)

@@ -6,76 +6,63 @@ and a "paper" column.  Missing values print as "-" (Markdown) / empty (CSV).
 
 from __future__ import annotations
 
-import csv
-import io
 import math
 
 from prgflow.experiments.spec import TableSpec
 from prgflow.io_utils import write_text_atomic
+from prgflow.table import Col, csv_text as table_csv, markdown_lines
 
 
-def _fmt(v, digits: int = 2) -> str:
-    if v is None or (isinstance(v, float) and math.isnan(v)):
-        return "-"
-    if isinstance(v, float) and math.isinf(v):
-        return "inf"
-    return f"{v:.{digits}f}"
+def _fmt(digits: int = 2):
+    """Numbers with ``digits`` decimals; NaN as "-" (missing), infinity as "inf"."""
+    def fmt(v) -> str:
+        if isinstance(v, float) and math.isnan(v):
+            return "-"
+        if isinstance(v, float) and math.isinf(v):
+            return "inf"
+        return f"{v:.{digits}f}"
+
+    return fmt
 
 
 def fail_sets(table: TableSpec) -> list[str]:
     return list(dict.fromkeys(c.set_label for c in table.columns if c.gamma))
 
 
-def markdown(table: TableSpec, rows: list[dict], header_lines: list[str]) -> str:
-    heads = ["Row"]
+def _pick(part: str, key: str):
+    return lambda r: r[part].get(key)
+
+
+def _columns(table: TableSpec) -> list[Col]:
+    """Every metric twice: ours, then the paper's; the CSV names them by key."""
+    cols = [Col("label", "Row", csv_header="row")]
     for c in table.columns:
-        heads += [f"{c.header} ours", f"{c.header} paper"]
+        fmt = _fmt(3 if c.metric in ("flops_g", "params_m") else 2)
+        cols += [Col(_pick(side, c.key), f"{c.header} {side}", fmt, csv_header=f"{c.key} {side}") for side in ("ours", "paper")]
+    return cols
+
+
+def _fail_columns(table: TableSpec) -> list[Col]:
+    return [Col(_pick("fail", s), s, _fmt(), csv_header=f"fail {s} ours") for s in fail_sets(table)]
+
+
+def markdown(table: TableSpec, rows: list[dict], header_lines: list[str]) -> str:
     lines = [f"## {table.name}: {table.title}", "", f"Paper caption: {table.caption}", ""] + header_lines + [""]
-    lines.append("| " + " | ".join(heads) + " |")
-    lines.append("|" + "---|" * len(heads))
-    for r in rows:
-        cells = [r["label"]]
-        for c in table.columns:
-            digits = 3 if c.metric in ("flops_g", "params_m") else 2
-            cells += [_fmt(r["ours"].get(c.key), digits), _fmt(r["paper"].get(c.key), digits)]
-        lines.append("| " + " | ".join(cells) + " |")
-    sets = fail_sets(table)
+    lines += markdown_lines(rows, _columns(table))
     lines += ["", "Failure rate (share of pairs with E_scale + E_trans > 10 paper px), ours:", ""]
-    lines.append("| Row | " + " | ".join(sets) + " |")
-    lines.append("|" + "---|" * (len(sets) + 1))
-    for r in rows:
-        lines.append("| " + " | ".join([r["label"]] + [_fmt(r["fail"].get(s)) for s in sets]) + " |")
+    lines += markdown_lines(rows, [Col("label", "Row"), *_fail_columns(table)])
     trained = [r for r in rows if r.get("train_loss")]
     if trained:
         lines += ["", "Training loss of each row's run (first and last logged window; the loss the run was trained with):", ""]
-        lines += ["| Row | first | last |", "|---|---|---|"]
-        lines += [f"| {r['label']} | {_fmt(r['train_loss'][0], 4)} | {_fmt(r['train_loss'][1], 4)} |" for r in trained]
+        lines += markdown_lines(trained, [Col("label", "Row"), Col(lambda r: r["train_loss"][0], "first", _fmt(4)),
+                                          Col(lambda r: r["train_loss"][1], "last", _fmt(4))])
     if table.notes:
         lines += ["", f"Notes: {table.notes}"]
     return "\n".join(lines) + "\n"
 
 
 def csv_text(table: TableSpec, rows: list[dict]) -> str:
-    buf = io.StringIO()
-    w = csv.writer(buf)
-    head = ["row"]
-    for c in table.columns:
-        head += [f"{c.key} ours", f"{c.key} paper"]
-    head += [f"fail {s} ours" for s in fail_sets(table)]
-    w.writerow(head)
-    for r in rows:
-        line = [r["label"]]
-        for c in table.columns:
-            line += [_csv(r["ours"].get(c.key)), _csv(r["paper"].get(c.key))]
-        line += [_csv(r["fail"].get(s)) for s in fail_sets(table)]
-        w.writerow(line)
-    return buf.getvalue()
-
-
-def _csv(v) -> str:
-    if v is None or (isinstance(v, float) and math.isnan(v)):
-        return ""
-    return f"{v:.6g}" if isinstance(v, float) else str(v)
+    return table_csv(rows, [*_columns(table), *_fail_columns(table)])
 
 
 def write_table(path_stem: str, table: TableSpec, rows: list[dict], header_lines: list[str]) -> tuple[str, str]:

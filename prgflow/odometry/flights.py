@@ -14,16 +14,13 @@ from prgflow.errors import InputError
 from prgflow.flightlog import FlightLog
 from prgflow.odometry.flow_estimators import FlowEstimator
 from prgflow.odometry.pipeline import OdometryResult, PipelineConfig, run_odometry
+from prgflow.paper import paper_rows
 from prgflow.trajectory.align import Alignment
 from prgflow.trajectory.errors import TrajectoryErrors, ground_truth_at, trajectory_errors
 
-# PRGFlow Table "TrajEval" (the paper's real flights; metres): x, y, z, rmse, length
+# PRGFlow Table "TrajEval" (the paper's real flights; metres; prgflow.paper): x, y, z, rmse, length
 PAPER_TRAJEVAL: dict[str, tuple[float, float, float, float, float]] = {
-    "circle": (0.04, 0.06, 0.14, 0.12, 12.21),
-    "moon": (0.06, 0.08, 0.08, 0.09, 11.67),
-    "line": (0.06, 0.06, 0.10, 0.09, 3.84),
-    "figure8": (0.03, 0.03, 0.05, 0.05, 10.91),
-    "square": (0.04, 0.05, 0.10, 0.08, 10.77),
+    name: tuple(row.values()) for name, row in paper_rows("TrajEval").items()  # type: ignore[misc]
 }
 
 

@@ -7,7 +7,7 @@ whose velocity, acceleration and jerk vanish at both ends, so segments
 (straight sides of the square, the two arcs of the moon) join smoothly and the
 IMU sees no jumps.  A hover precedes and follows the flight.  The horizontal
 size of each shape is solved so that its 3D length equals the paper's
-(Table VIII: 12.21, 11.67, 3.84, 10.91, 10.77 m); segment durations give the
+(Table "TrajEval", read from prgflow.paper); segment durations give the
 paper's mean speed of about 0.5 m/s (peak 2.19 x mean, about 1.1 m/s, under the
 paper's 1.5 m/s top speed).
 
@@ -35,6 +35,7 @@ from scipy.optimize import brentq
 from scipy.spatial.transform import Rotation
 
 from prgflow.errors import ConfigError
+from prgflow.paper import paper_value
 from prgflow.registry import Registry
 
 GRAVITY = 9.81
@@ -55,9 +56,10 @@ class Shape:
 TRAJECTORIES: Registry[Shape] = Registry("trajectory")
 
 
-def _shape(name: str, paper_length_m: float):
+def _shape(name: str):
+    """Register a shape; its length is the paper's (Table "TrajEval", :mod:`prgflow.paper`)."""
     def deco(build: Callable[[float], list[Curve]]) -> Callable[[float], list[Curve]]:
-        TRAJECTORIES.add(name, Shape(name, build, paper_length_m))
+        TRAJECTORIES.add(name, Shape(name, build, paper_value("TrajEval", name, "length_m")))
         return build
 
     return deco
@@ -67,13 +69,13 @@ def _stack(x: np.ndarray, y: np.ndarray, z: np.ndarray) -> np.ndarray:
     return np.stack([x, y, z], axis=-1)
 
 
-@_shape("circle", 12.21)
+@_shape("circle")
 def _circle(r: float) -> list[Curve]:
     # one loop of radius r, climbing 1.4 -> 2.0 m and back down to 1.4 m
     return [lambda u: _stack(r * np.cos(2 * np.pi * u), r * np.sin(2 * np.pi * u), 1.7 - 0.3 * np.cos(2 * np.pi * u))]
 
 
-@_shape("moon", 11.67)
+@_shape("moon")
 def _moon(h: float) -> list[Curve]:
     # crescent: horns at (0.6h, +-h); outer arc through (-0.9h, 0), inner arc through (0, 0)
     def arc(w: float, z0: float, z1: float, reverse: bool) -> Curve:
@@ -92,13 +94,13 @@ def _moon(h: float) -> list[Curve]:
     return [arc(1.5 * h, 1.2, 2.0, reverse=False), arc(0.6 * h, 2.0, 1.2, reverse=True)]
 
 
-@_shape("line", 3.84)
+@_shape("line")
 def _line(a: float) -> list[Curve]:
     # straight along x with a climb of 0.8 m
     return [lambda u: _stack(-a / 2 + a * u, np.zeros_like(u), 1.2 + 0.8 * u)]
 
 
-@_shape("figure8", 10.91)
+@_shape("figure8")
 def _figure8(a: float) -> list[Curve]:
     # lemniscate of Gerono x = a sin(t), y = a sin(t) cos(t), from the crossing point
     return [
@@ -108,7 +110,7 @@ def _figure8(a: float) -> list[Curve]:
     ]
 
 
-@_shape("square", 10.77)
+@_shape("square")
 def _square(a: float) -> list[Curve]:
     corners = np.array([[-a / 2, -a / 2, 1.2], [a / 2, -a / 2, 1.6], [a / 2, a / 2, 2.0], [-a / 2, a / 2, 1.6], [-a / 2, -a / 2, 1.2]])
 

@@ -34,7 +34,8 @@ from prgflow.data.frozen import frozen_set
 from prgflow.data.sources import build_source
 from prgflow.data.stream import StepBatches, StreamConfig
 from prgflow.errors import CheckpointError, ConfigError
-from prgflow.evaluation.deep import evaluate_model
+from prgflow.estimators.network import module_network
+from prgflow.evaluation.evaluate import evaluate
 from prgflow.io_utils import write_json_atomic, write_text_atomic
 from prgflow.losses.transforms import network_input
 from prgflow.models import count_params, create_model
@@ -271,7 +272,7 @@ def _run(cfg: TrainConfig, model, opt, sched, average, loss_fn, val, state: dict
             stop = False
             if step % cfg.steps_per_epoch == 0 or step == end:
                 scored = average.model if average is not None else model  # what best.safetensors keeps
-                row = evaluate_model(scored, [val], cfg.grey)[0]
+                row = evaluate(module_network(scored, "validation"), [val], progress=False)[0].as_dict()
                 score = row["e_scale"] + row["e_trans"]
                 if score < state["best_val"]:
                     state.update(best_val=score, best_step=step, epochs_without_improvement=0)

@@ -18,7 +18,8 @@ import shutil
 from prgflow import optional
 from prgflow.data.frozen import SET_NAMES, frozen_set
 from prgflow.errors import CheckpointError, InputError, PRGFlowError
-from prgflow.evaluation.deep import evaluate_model
+from prgflow.estimators.network import module_network
+from prgflow.evaluation.evaluate import evaluate
 from prgflow.io_utils import atomic_path, ensure_writable_dir, write_json_atomic
 from prgflow.optional import pyplot
 from prgflow.training.checkpoint import load_weights, read_json_mapping, read_model_config
@@ -135,7 +136,7 @@ def publish(run_dir: str, name: str, package_root: str, docs_root: str, n: int =
     doc = os.path.join(docs_root, name)
     ensure_writable_dir(pkg, "--package-root")
     ensure_writable_dir(doc, "--docs-root")
-    model, grey = _load_model(weights, cfg, os.path.join(run_dir, "config.json"))
+    model, _grey = _load_model(weights, cfg, os.path.join(run_dir, "config.json"))
     cfg["trained_steps"] = last["step"]
     cfg["best_step"] = last.get("best_step")
     cfg["warm_start_steps"] = warm_start_steps(cfg.get("init_from", ""))
@@ -146,9 +147,9 @@ def publish(run_dir: str, name: str, package_root: str, docs_root: str, n: int =
     if not plot:
         log.warning("%s; publishing without it", optional.missing_message("matplotlib", "the training-curve plot"))
     sets = [frozen_set(s, n) for s in SET_NAMES]
-    rows = evaluate_model(model, sets, grey, name=name)
     gen = [frozen_set(s, n, source=GENERALISATION_SOURCE, seed=4242) for s in ("gamma1-clean", "gamma2-clean")]
-    rows += evaluate_model(model, gen, grey, name=name)
+    # the numbers the model ships with: errors only (timing is the machine's, not the model's)
+    rows = [r.as_dict(timing=False) for r in evaluate(module_network(model, name), sets + gen, progress=False)]
     for d in (pkg, doc):
         os.makedirs(d, exist_ok=True)
         write_json_atomic(os.path.join(d, "config.json"), cfg)

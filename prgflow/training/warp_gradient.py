@@ -25,6 +25,7 @@ from dataclasses import asdict, dataclass
 
 import torch
 
+from prgflow.table import Col, markdown
 from prgflow.training.losses_hook import supervised_block_terms
 
 
@@ -100,10 +101,12 @@ def block_gradients(
     return [BlockGradients(block=k + 1, **{key: v / n for key, v in s.items()}) for k, s in enumerate(sums)]
 
 
+BLOCK_GRADIENT_COLUMNS = (
+    Col("block", "block"), Col("own", "own", ".3g"), Col("composition", "composition", ".3g"),
+    Col("warp", "warp (cut by detach_warps)", ".3g"), Col("warp_share", "warp / (own + composition)", ".2f"),
+    Col("cos_warp_rest", "cos(warp, kept)", "+.2f"),
+)
+
+
 def format_block_gradients(rows: list[BlockGradients]) -> str:
-    head = "| block | own | composition | warp (cut by detach_warps) | warp / (own + composition) | cos(warp, kept) |"
-    lines = [head, "|---|---|---|---|---|---|"]
-    for r in rows:
-        lines.append(f"| {r.block} | {r.own:.3g} | {r.composition:.3g} | {r.warp:.3g} | {r.warp_share:.2f} | "
-                     f"{r.cos_warp_rest:+.2f} |")
-    return "\n".join(lines)
+    return markdown(rows, BLOCK_GRADIENT_COLUMNS)

@@ -1,25 +1,24 @@
 """Paper Table "TradMethods": the deep supervised network against classical methods, clean and DA (gamma1).
 
 The classical rows come from :func:`prgflow.evaluation.classical.run_classical`
-(``prgflow bench classical``); the paper's numbers from its ``trad_methods.json``.
+(``prgflow bench classical``); the paper's numbers from :mod:`prgflow.paper`.
 """
 
-from prgflow.evaluation.tables import load_paper_table
 from prgflow.experiments.spec import Column, Row, RunSpec, TableSpec
+from prgflow.paper import paper_row, paper_table
 
 COLUMNS = (Column("e_scale", "gamma1"), Column("e_trans", "gamma1"), Column("e_scale", "gamma1", da=True), Column("e_trans", "gamma1", da=True), Column("ms_per_pair"))
 
 
+PAPER = paper_table("TradMethods")
+
+
 def _paper(method: str) -> dict:
-    r = load_paper_table("trad_methods")["rows"].get(method)
-    if r is None:
-        return {}
-    return {"e_scale/gamma1": r["e_scale"], "e_trans/gamma1": r["e_trans"], "e_scale/gamma1/da": r["e_scale_da"], "e_trans/gamma1/da": r["e_trans_da"], "ms_per_pair": r["ms_per_pair"]}
+    return paper_row(PAPER.name, method, with_empty=True) if method in PAPER.row_keys else {}
 
 
 def _label(method: str) -> str:
-    r = load_paper_table("trad_methods")["rows"].get(method)
-    return f"{r['paper_name']} ({method})" if r else f"{method} (ours only, not in the paper)"
+    return f"{PAPER.row_label(method)} ({method})" if method in PAPER.row_keys else f"{method} (ours only, not in the paper)"
 
 
 CLASSICAL = ("fft", "surf", "orb", "fast", "brisk", "harris", "ecc")
