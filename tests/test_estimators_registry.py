@@ -223,8 +223,8 @@ def test_an_unknown_name_lists_close_matches() -> None:
 
 
 def test_the_old_resolvers_go_through_the_registry() -> None:
-    from prgflow.baselines import get_baseline
     from prgflow.deploy.loading import load_model
+    from prgflow.estimators import one_pair_estimator as get_baseline
     from prgflow.odometry.flow_estimators import build_flow_estimator
 
     p = np.random.default_rng(2).integers(0, 255, (128, 128), np.uint8)

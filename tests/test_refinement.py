@@ -185,10 +185,12 @@ def test_lk_small_solvers_match_numpy() -> None:
 def test_refined_names_resolve_in_the_registries() -> None:
     from prgflow.odometry.flow_estimators import build_flow_estimator
 
-    assert get_baseline("fft+lk").card.name == "fft+lk"
+    from prgflow.estimators import one_pair_estimator
+
+    assert one_pair_estimator("fft+lk").card.name == "fft+lk"
     assert build_flow_estimator("identity+lk").name == "identity+lk"
     with pytest.raises(RegistryError, match="cannot refine 'nonsense'"):
-        get_baseline("nonsense+lk")
+        one_pair_estimator("nonsense+lk")
 
 
 def test_fit_calibration_recovers_a_known_logistic() -> None:

@@ -36,23 +36,12 @@ TABLE_ORDER: tuple[str, ...] = ("identity", "fft", "surf", "orb", "fast", "brisk
 
 
 def get_baseline(name: str) -> Baseline:
-    """A new instance of baseline ``name`` (see :func:`list_baselines`).
+    """A new instance of classical baseline ``name`` (see :func:`list_baselines`).
 
-    Any other estimator name (:func:`prgflow.estimators.create_estimator`: a
-    pretrained network, ``NAME+lk`` = ``NAME`` refined by Lucas-Kanade,
-    ``px4flow``, ...) runs one pair at a time behind this interface
-    (:class:`prgflow.estimators.classical.PairBaseline`), so deep and
-    classical rows share one table.
+    Networks, ``NAME+lk`` and ``px4flow`` behind the same one-pair interface:
+    :func:`prgflow.estimators.one_pair_estimator`.
     """
-    if name in BASELINES:
-        return BASELINES.get(name)()
-    from prgflow.estimators.classical import PairBaseline
-    from prgflow.estimators.registry import UnknownEstimatorError, create_estimator
-
-    try:
-        return PairBaseline(create_estimator(name))
-    except UnknownEstimatorError as err:
-        raise UnknownEstimatorError(str(err).replace("unknown estimator", "unknown classical baseline or estimator", 1)) from None
+    return BASELINES.get(name)()
 
 
 def list_baselines(pattern: str = "*") -> list[str]:

@@ -160,14 +160,14 @@ def add_confidence(sub: argparse._SubParsersAction) -> None:
 
 def check_estimators(option: str, names: tuple[str, ...]) -> None:
     """Every name a classical baseline, a shipped network or ``NAME+lk``; else :class:`InputError` naming ``option``."""
-    from prgflow.baselines import get_baseline
     from prgflow.errors import PRGFlowError
+    from prgflow.estimators import one_pair_estimator
 
     if not names:
         raise InputError(f"{option}: no name given; e.g. {option} fft,orb (classical baselines, networks, NAME+lk)")
     for name in names:  # unknown names fail now, before any pair is scored
         try:
-            get_baseline(name)
+            one_pair_estimator(name)
         except PRGFlowError as err:
             raise InputError(f"{option}: {err}") from None
 

@@ -275,13 +275,13 @@ def time_baselines(cfg: SpeedConfig, machine: str) -> list[dict]:
     """Classical baselines, one pair per call (they have no batch), OpenCV at each thread count."""
     import cv2
 
-    from prgflow.baselines import get_baseline
     from prgflow.data import frozen_set
+    from prgflow.estimators import one_pair_estimator
 
     fs = frozen_set("gamma1-clean", n=32)
     rows = []
     for name in cfg.baselines:
-        est = get_baseline(name)
+        est = one_pair_estimator(name)
         for t in cfg.threads:
             threads = resolve_threads(t)
             cv2.setNumThreads(threads)

@@ -16,7 +16,7 @@
 
 from prgflow.estimators.patches import PATCH_RULE, as_patch_batch
 from prgflow.estimators.protocol import KINDS, EstimatorCard, PairEstimator
-from prgflow.estimators.registry import UnknownEstimatorError, create_estimator, list_estimators
+from prgflow.estimators.registry import UnknownEstimatorError, create_estimator, list_estimators, one_pair_estimator
 
 __all__ = ["KINDS", "PATCH_RULE", "EstimatorCard", "PairEstimator", "UnknownEstimatorError", "as_patch_batch",
-           "create_estimator", "list_estimators"]
+           "create_estimator", "list_estimators", "one_pair_estimator"]

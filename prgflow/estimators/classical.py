@@ -62,7 +62,7 @@ def px4flow_estimator() -> ClassicalEstimator:
 class PairBaseline(Baseline):
     """Any :class:`PairEstimator` behind the one-pair :class:`~prgflow.baselines.Baseline` interface
     (``estimate(p1, p2) -> [3]``, a ``BaselineCard``), so that networks and ``NAME+lk`` share the
-    classical tables (:func:`prgflow.baselines.get_baseline`)."""
+    classical tables (:func:`prgflow.estimators.one_pair_estimator`)."""
 
     def __init__(self, estimator) -> None:
         self.estimator = estimator

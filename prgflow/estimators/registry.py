@@ -252,3 +252,19 @@ def list_estimators(pattern: str = "*", kind: str | None = None) -> list[str]:
     names = [*base, *FIXED, *nets, *(n + REFINE_SUFFIX for n in (*base, "px4flow", *nets)),
              *(f"{n}{RUNTIME_SEP}{r}" for n in nets for r in runtime_names())]
     return [n for n in names if fnmatch.fnmatchcase(n, pattern) and (kind is None or kind_of(n) == kind)]
+
+
+def one_pair_estimator(name: str, **options):
+    """Any estimator name behind the one-pair :class:`~prgflow.baselines.Baseline` interface
+    (``estimate(p1, p2) -> [3]``, a ``BaselineCard``), so deep and classical rows share one table: a classical
+    baseline as itself, anything else of :func:`create_estimator` through
+    :class:`~prgflow.estimators.classical.PairBaseline`."""
+    from prgflow.baselines import BASELINES
+    from prgflow.estimators.classical import PairBaseline
+
+    if name in BASELINES:
+        return BASELINES.get(name)()
+    try:
+        return PairBaseline(create_estimator(name, **options))
+    except UnknownEstimatorError as err:
+        raise UnknownEstimatorError(str(err).replace("unknown estimator", "unknown classical baseline or estimator", 1)) from None

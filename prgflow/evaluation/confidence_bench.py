@@ -46,11 +46,11 @@ def score_set(estimator_name: str, set_name: str, n: int, source: str) -> tuple[
 
     Every estimator gets the set's own pixels and converts them as it does everywhere; the score is taken on the
     same channel for all of them, so one calibration serves every estimator."""
-    from prgflow.baselines import get_baseline
+    from prgflow.estimators import one_pair_estimator
     from prgflow.refinement.hybrid import HybridConfig, alignment_patches
 
     fs = frozen_set(set_name, n, source)
-    base = get_baseline(estimator_name)
+    base = one_pair_estimator(estimator_name)
     preds = np.stack([base.estimate(fs.p1[k], fs.p2[k]) for k in range(len(fs))])
     v1, v2 = alignment_patches(fs.p1, fs.p2, HybridConfig().align_channel)
     zn = np.array([alignment_score(v1[k], v2[k], preds[k])[0] for k in range(len(fs))])

@@ -306,13 +306,13 @@ def plan(cfg: RobustnessConfig) -> list[Condition]:
 def check_methods(methods: Iterable[str], option: str = "--estimators") -> tuple[str, ...]:
     """Build every method once (networks load their weights) so an unknown name fails before any work;
     ``option`` names the flag the names came from in the error."""
-    from prgflow.baselines import get_baseline
     from prgflow.errors import CheckpointError, RegistryError
+    from prgflow.estimators import one_pair_estimator
 
     out = tuple(dict.fromkeys(m.strip() for m in methods if m.strip()))
     for m in out:
         try:
-            get_baseline(m)
+            one_pair_estimator(m)
         except (RegistryError, CheckpointError) as err:
             raise InputError(f"{option}: {err}; a method is a classical baseline, a shipped network (see prgflow "
                              "models), a checkpoint path, or any of them + '+lk'") from None
