@@ -13,7 +13,7 @@ import importlib
 _EXPORTS: dict[str, str] = {
     "DEFAULT_ESTIMATOR": "flow_estimators",
     "FLOW_ESTIMATORS": "flow_estimators",
-    "PatchPair": "flow_estimators",
+    "PatchPair": "derotate",
     "available_estimators": "flow_estimators",
     "build_flow_estimator": "flow_estimators",
     "MadgwickConfig": "madgwick",

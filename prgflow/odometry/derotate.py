@@ -56,6 +56,19 @@ class PatchGeometry:
         return int(np.log2(self.downscale))
 
 
+@dataclass
+class PatchPair:
+    """Two patches cut for one frame pair (frame i0 de-rotated into i1), with the maps back to each frame."""
+
+    p1: np.ndarray  # [side, side] uint8: frame i0, de-rotated into frame i1's orientation
+    p2: np.ndarray  # [side, side] uint8: frame i1
+    i0: int
+    i1: int
+    frame0_from_patch1: np.ndarray  # [3, 3] patch-1 px -> frame-i0 px
+    frame1_from_patch2: np.ndarray  # [3, 3] patch-2 px -> frame-i1 px
+    geometry: PatchGeometry
+
+
 def camera_rotation(W_R_B: np.ndarray, B_T_C: np.ndarray) -> np.ndarray:
     """``W_R_C`` for ``[..., 3, 3]`` body attitudes and the ``[4, 4]`` camera mount."""
     return np.asarray(W_R_B, float) @ np.asarray(B_T_C, float)[:3, :3]

@@ -12,30 +12,18 @@ classical baseline, a pretrained network, ``NAME+lk`` refined by Lucas-Kanade,
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import Callable, Protocol
 
 import numpy as np
 
 from prgflow.flightlog import FlightLog
-from prgflow.odometry.derotate import PatchGeometry
+from prgflow.odometry.derotate import PatchPair
 from prgflow.registry import Registry
 
 # the shipped ResNet4 large network, its estimates refined by Lucas-Kanade (prgflow.refinement):
 # the network alone drifts 2.5-11 % of the path length on the simulated flights, refined 0.15-0.7 %
 # (docs/results/fly_refined.md); pass "resnet4-t2s2-large" for the paper's network-only pipeline
 DEFAULT_ESTIMATOR = "resnet4-t2s2-large+lk"
-
-
-@dataclass
-class PatchPair:
-    p1: np.ndarray  # [side, side] uint8: frame i0, de-rotated into frame i1's orientation
-    p2: np.ndarray  # [side, side] uint8: frame i1
-    i0: int
-    i1: int
-    frame0_from_patch1: np.ndarray  # [3, 3] patch-1 px -> frame-i0 px
-    frame1_from_patch2: np.ndarray  # [3, 3] patch-2 px -> frame-i1 px
-    geometry: PatchGeometry
 
 
 class FlowEstimator(Protocol):

@@ -19,7 +19,7 @@ import numpy as np
 from prgflow.errors import InputError
 from prgflow.flightlog import FlightLog
 from prgflow.odometry.derotate import LABEL_PX
-from prgflow.odometry.flow_estimators import PatchPair
+from prgflow.odometry.derotate import PatchPair
 from prgflow.odometry.quaternion import quat_slerp, quat_to_matrix
 
 

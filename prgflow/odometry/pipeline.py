@@ -35,7 +35,8 @@ from prgflow.odometry.derotate import (
     pyramid,
     relative_rotation,
 )
-from prgflow.odometry.flow_estimators import FlowEstimator, PatchPair
+from prgflow.odometry.derotate import PatchPair
+from prgflow.odometry.flow_estimators import FlowEstimator
 from prgflow.odometry.fusion import FUSIONS, FusionConfig, FusionResult, eskf_fuse
 from prgflow.odometry.madgwick import MadgwickConfig, madgwick_batch
 from prgflow.odometry.quaternion import matrix_to_quat, quat_slerp, quat_to_matrix
