@@ -236,10 +236,8 @@ def guarded_stdout():
 
 def _optional_packages() -> set[str]:
     """Top-level names of the optional third-party packages (a missing one is an install step, not a bug)."""
-    try:
-        from prgflow.optional import EXTRAS
-    except ImportError:  # noqa: BLE001 - the table itself missing must not hide the original error
-        return set()
+    from prgflow.optional import EXTRAS
+
     return set(EXTRAS)
 
 
