@@ -64,7 +64,7 @@ def test_deploy_graph_reproduces_the_network(warps, ic):
 
 
 def test_int8_calibrates_on_the_warp_range_the_model_was_trained_on():
-    from prgflow.deploy.loading import load_model
+    from prgflow.estimators.deploy_model import load_model
 
     assert load_model("vanilla4-t2s2-small-half-gamma2").gamma == "gamma2"
     assert load_model("vanilla4-t2s2-small-half").gamma == "gamma1"
@@ -298,7 +298,7 @@ def test_tflite_roundtrip(tmp_path):
 def test_tflite_int8_of_a_shipped_model_keeps_its_accuracy(tmp_path):
     """Full int8 (int8 warp included) within the issue's 0.3 px of float32 on gamma1 (it was +10 px)."""
     pytest.importorskip("litert_torch")
-    from prgflow.deploy.loading import load_model
+    from prgflow.estimators.deploy_model import load_model
     from prgflow.deploy.quantize import accuracy_change
     from prgflow.deploy.tflite import convert_tflite, quantize_tflite_int8, tflite_runner
 
@@ -331,7 +331,7 @@ def test_tflite_calibration_range_covers_every_pair() -> None:
 
 
 def test_a_shipped_name_exports_the_trained_weights_not_random_ones() -> None:
-    from prgflow.deploy.loading import load_model
+    from prgflow.estimators.deploy_model import load_model
     from prgflow.estimator import Estimator
 
     shipped = load_model("resnet4-t2s2-large")

@@ -223,7 +223,7 @@ def test_an_unknown_name_lists_close_matches() -> None:
 
 
 def test_the_old_resolvers_go_through_the_registry() -> None:
-    from prgflow.deploy.loading import load_model
+    from prgflow.estimators.deploy_model import load_model
     from prgflow.estimators import one_pair_estimator as get_baseline
     from prgflow.odometry.flow_estimators import build_flow_estimator
 

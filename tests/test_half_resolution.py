@@ -7,7 +7,8 @@ import torch.nn.functional as F
 
 from prgflow.cli.main import main
 from prgflow.deploy.graph import DeployNet
-from prgflow.deploy.loading import LoadedModel, load_model
+from prgflow.deploy.loading import LoadedModel
+from prgflow.estimators.deploy_model import load_model
 from prgflow.deploy.onnx_export import ExportConfig, export_onnx
 from prgflow.deploy.runtime_accuracy import runtime_accuracy
 from prgflow.deploy.runtimes import RUNTIMES, RuntimeConfig, network_input

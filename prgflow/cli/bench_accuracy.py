@@ -27,7 +27,7 @@ def run(args: argparse.Namespace) -> int:
     import os
 
     from prgflow.data import ALL_SET_NAMES, SET_NAMES
-    from prgflow.deploy.loading import load_model
+    from prgflow.estimators.deploy_model import load_model
     from prgflow.deploy.runtime_accuracy import runtime_accuracy, runtime_accuracy_markdown
     from prgflow.deploy.runtimes import RUNTIMES, RuntimeConfig
     from prgflow.deploy.speed import machine_name

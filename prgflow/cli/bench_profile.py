@@ -22,7 +22,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from prgflow.deploy.loading import load_model
+    from prgflow.estimators.deploy_model import load_model
     from prgflow.deploy.profile import PROFILERS, profile_markdown
     from prgflow.deploy.runtimes import RuntimeConfig, fp32_onnx, int8_onnx
     from prgflow.deploy.speed import machine_name

@@ -108,7 +108,7 @@ def run(args: argparse.Namespace) -> int:
 def _speed_config(args: argparse.Namespace):
     """The options as a :class:`SpeedConfig`, every name and number checked (nothing is measured yet)."""
     from prgflow.cli.bench import check_estimators
-    from prgflow.deploy.loading import load_model
+    from prgflow.estimators.deploy_model import load_model
     from prgflow.deploy.runtimes import RUNTIMES
     from prgflow.deploy.speed import ISA_SETTINGS, SpeedConfig
     from prgflow.models import ARCHS

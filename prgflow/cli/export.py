@@ -50,7 +50,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from prgflow.deploy.edgetpu import report_from_onnx, report_from_tflite
-    from prgflow.deploy.loading import load_model
+    from prgflow.estimators.deploy_model import load_model
     from prgflow.deploy.onnx_export import ExportConfig, export_onnx
 
     check_options(args)

@@ -1,27 +1,18 @@
-"""Turn a MODEL argument into a network: shipped weights, a checkpoint path, or an untrained architecture.
+"""The deploy view of a network (module, name, channels, training range), random-weight networks for speed, and
+the wrapper that keeps only the last block's prediction.
 
-Names resolve through :func:`prgflow.estimators.create_estimator` (the grammar
-is in :mod:`prgflow.estimators.registry`): a shipped model's plain name
-(``resnet4-t2s2-large``) is always its trained weights; ``arch:NAME`` or
-``ARCH:SIZE:WARPS[:half]`` (e.g. ``resnet:small:Tx2,Sx2``; ``:half`` for the
-64 px variant) give *random* weights: fine for speed, meaningless for
-accuracy.  The deploy commands keep one old spelling: a plain architecture
-name that no shipped model has (``vanilla1-ps1-small-half``) means
-``arch:NAME``.  Random networks have their zero-initialised last layers
-(IC-STN identity start) re-drawn from a seeded normal so that the warps
-between blocks are not the identity, which keeps parity checks and
-quantisation ranges honest.
+Names are resolved one level up, by :func:`prgflow.estimators.deploy_model.load_model`. Random networks have
+their zero-initialised last layers (IC-STN identity start) re-drawn from a seeded normal so that the warps between
+blocks are not the identity, which keeps parity checks and quantisation ranges honest.
 """
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass
 
 import torch
 from torch import nn
 
-from prgflow.errors import ConfigError, DeployError, PRGFlowError
 
 
 @dataclass
@@ -52,38 +43,6 @@ def random_model(arch: str, size: str, warps: str, seed: int = 0, resolution: in
     spec = getattr(model, "spec", None)
     name = spec.name if spec is not None else f"{arch}-{warps}-{size}"
     return LoadedModel(model, name, int(getattr(model, "in_channels", 1)), pretrained=False)
-
-
-def load_model(spec: str, seed: int = 0) -> LoadedModel:
-    """Resolve ``spec`` (see module docstring) to the network the deploy commands export and time."""
-    from prgflow.estimators.network import loaded_model
-    from prgflow.estimators.registry import ARCH_PREFIX, create_estimator
-
-    name = spec
-    if not os.path.exists(spec) and ":" not in spec and not _is_shipped(spec) and _is_architecture(spec):
-        name = ARCH_PREFIX + spec  # the old plain spelling of an untrained architecture
-    try:
-        est = create_estimator(name, seed=seed)
-    except PRGFlowError:
-        raise
-    except Exception as err:  # a foreign loader's failure, reported in our terms
-        raise ConfigError(f"cannot load model {spec!r}: {err}") from None
-    if est.card.kind != "network":
-        raise DeployError(f"{spec!r} is a {est.card.kind} estimator, not a network; export and the runtimes take a "
-                          "shipped model name, a run folder, a .safetensors file or arch:ARCHITECTURE")
-    return loaded_model(est)
-
-
-def _is_architecture(name: str) -> bool:
-    from prgflow.estimators.registry import is_architecture_name
-
-    return is_architecture_name(name)
-
-
-def _is_shipped(name: str) -> bool:
-    from prgflow.estimator import Estimator
-
-    return name in [m["name"] for m in Estimator.list_pretrained()]
 
 
 class FinalPrediction(nn.Module):

@@ -228,7 +228,7 @@ def benchmark_inputs(n: int, in_channels: int) -> np.ndarray:
 
 def run_speed(cfg: SpeedConfig) -> list[dict]:
     """Every model x runtime x threads x batch (+ classical baselines, + ISA rows); one dict per row."""
-    from prgflow.deploy.loading import load_model
+    from prgflow.estimators.deploy_model import load_model
     from prgflow.deploy.runtimes import RUNTIMES, RuntimeConfig
     from prgflow.models import count_flops
 
@@ -320,7 +320,7 @@ def isa_rows(cfg: SpeedConfig, machine: str) -> list[dict]:
 def _isa_worker(job: dict) -> list[dict]:
     import torch
 
-    from prgflow.deploy.loading import load_model
+    from prgflow.estimators.deploy_model import load_model
     from prgflow.deploy.runtimes import RUNTIMES, RuntimeConfig
 
     torch.set_num_threads(1)

@@ -22,7 +22,7 @@ A plain name is never an architecture: ``resnet4-t2s2-large`` is the shipped
 model, ``arch:resnet4-t2s2-large`` the untrained network of that shape.  Old
 spellings kept with the meaning they had: ``ARCH:SIZE:WARPS[:half]`` (which no
 weights name can collide with) means ``arch:ARCH:SIZE:WARPS[:half]`` here; the
-deploy commands (:func:`prgflow.deploy.loading.load_model`) also still read a
+deploy commands (:func:`prgflow.estimators.deploy_model.load_model`) also still read a
 plain architecture name that no shipped model has as ``arch:NAME``.  Names are
 checked in this order: the fixed words (baselines, px4flow, oracle), ``+lk``,
 ``@RUNTIME``, ``arch:``, shipped weights, paths, the colon spelling.  An
