@@ -59,7 +59,7 @@ register(
                        "--out {work}/fly"),) + SIDE_BY_SIDE_PLOTS,
         extras=("matplotlib",), minutes=20, pages=results("fly.md"),
         source="docs/results/fly.md",
-        note="fly.md quotes the printed table; its text (no shipped network when it ran) must be rewritten after a rerun",
+        note="fly.md quotes the printed table around a hand-written header",
     ),
     Entry(
         name="fly-refined", kind="benchmark",
