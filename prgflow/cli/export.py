@@ -64,7 +64,9 @@ def run(args: argparse.Namespace) -> int:
     # what --json holds; each step below adds what it wrote and measured
     result = {"model": model.name, "pretrained": model.pretrained, "format": args.format, "out": out, "files": [fp32]}
     if args.format.startswith("onnx"):
-        cfg = ExportConfig(opset=args.opset, dynamic_batch=args.static_batch == 0, batch=args.static_batch or 1, warp=args.warp)
+        # the Edge TPU compiles TFLite, which keeps graph.py's graph: analyse that one, not the lean ONNX graph
+        cfg = ExportConfig(opset=args.opset, dynamic_batch=args.static_batch == 0, batch=args.static_batch or 1, warp=args.warp,
+                           lean=not args.edgetpu)
         rep = export_onnx(model.module, fp32, model.in_channels, cfg)
         print(f"wrote {fp32}: opset {rep.opset}, {'dynamic' if rep.dynamic_batch else 'static'} batch, "
               f"parity vs PyTorch {rep.parity_max_abs:.1e}")

@@ -3,8 +3,9 @@
 Convention: the graph input ``x`` is float32 ``[B, 2C, 128, 128]`` in [0, 1]
 (P1's channels, then P2's); the output ``h`` is ``[B, 3]`` = ``[s, tx, ty]`` in
 the normalised coordinates of the 300 px crop (prgflow.data.pairs).  The warping
-between blocks (IC-STN) is part of the graph as ``GridSample``, which needs
-opset >= 16.
+between blocks (IC-STN) is part of the graph: separable bilinear products for T/S/PS
+stacks (by default in the lean form of prgflow.deploy.lean_graph, ``lean=False`` for
+prgflow.deploy.graph's), else ``GridSample``, which needs opset >= 16.
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ import torch
 from torch import nn
 
 from prgflow.deploy.graph import SEPARABLE_KINDS, DeployNet
+from prgflow.deploy.lean_graph import LeanDeployNet
 from prgflow.deploy.loading import FinalPrediction
 from prgflow.errors import DeployError, InputError
 from prgflow.io_utils import atomic_path
@@ -42,6 +44,9 @@ class ExportConfig:
     # for resnet4-t2s2-large after 12,000 steps); a wrong export is off by orders of magnitude more.
     parity_atol: float = 1e-3
     warp: str = "separable"  # "separable" (prgflow.deploy.graph, T/S/PS stacks) or "gridsample" (the network's own)
+    # separable warp only: the lean graph (prgflow.deploy.lean_graph, about half the nodes) or DeployNet (whose
+    # tensors stay small enough for full int8, the TFLite path's graph)
+    lean: bool = True
 
 
 @dataclass(frozen=True)
@@ -69,7 +74,7 @@ def export_onnx(net: nn.Module, path: str, in_channels: int, cfg: ExportConfig =
     require("onnxruntime", "ONNX export (its parity check)", DeployError)
     if cfg.exporter == "dynamo":
         require("onnxscript", "the dynamo ONNX exporter", DeployError)
-    wrapped = deploy_module(net, cfg.warp)
+    wrapped = deploy_module(net, cfg.warp, cfg.lean)
     x = example_input(in_channels, cfg.batch)
     with atomic_path(path) as tmp, warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -106,10 +111,10 @@ def max_opset() -> int:
     return int(getattr(_constants, "ONNX_TORCHSCRIPT_EXPORTER_MAX_OPSET", 20))
 
 
-def deploy_module(net: nn.Module, warp: str) -> nn.Module:
-    """The module that is exported: the separable rewrite where it applies, else the network itself."""
+def deploy_module(net: nn.Module, warp: str, lean: bool = False) -> nn.Module:
+    """The module that is exported: the separable rewrite where it applies (``lean``: the ONNX one), else the network itself."""
     if warp == "separable" and all(k in SEPARABLE_KINDS for k in getattr(net, "kinds", ("?",))):
-        return DeployNet(net).eval()
+        return (LeanDeployNet(net) if lean else DeployNet(net)).eval()
     if warp in ("separable", "gridsample"):
         return FinalPrediction(net).eval()
     raise InputError(f"unknown warp implementation {warp!r}; use 'separable' or 'gridsample'")

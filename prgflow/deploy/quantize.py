@@ -98,6 +98,38 @@ def head_nodes(onnx_path: str) -> list[str]:
     return names
 
 
+def unshare_initializers(onnx_path: str) -> int:
+    """Give every node its own copy of each initializer it shares with another node; rewrites the file, returns the copies made.
+
+    The exporter stores equal constants once (e.g. a block's zero bias and a convolution's
+    BN-folded zero bias), and the quantiser replaces a quantised op's bias by its int8 round
+    trip *for every consumer*: a float32 layer (``float_head``) would read a dequantised bias.
+    """
+    onnx = require("onnx", "int8 quantisation", DeployError)
+
+    model = onnx.load(onnx_path)
+    g = model.graph
+    inits = {i.name: i for i in g.initializer}
+    seen: set[str] = set()
+    copies = 0
+    for node in g.node:
+        for k, name in enumerate(node.input):
+            if name not in inits:
+                continue
+            if name in seen:
+                twin = onnx.TensorProto()
+                twin.CopyFrom(inits[name])
+                twin.name = f"{name}__{copies}"
+                g.initializer.append(twin)
+                node.input[k] = twin.name
+                copies += 1
+            else:
+                seen.add(name)
+    if copies:
+        onnx.save(model, onnx_path)
+    return copies
+
+
 def quantize_model(fp32_path: str, in_channels: int, cfg: QuantConfig, out_path: str) -> str:
     """Quantise the ONNX graph at ``fp32_path``; returns ``out_path``."""
     ort = require("onnxruntime", "int8 quantisation", DeployError)
@@ -121,6 +153,7 @@ def quantize_model(fp32_path: str, in_channels: int, cfg: QuantConfig, out_path:
     reader = PairCalibrationReader(graph_input.name, batches)
     with atomic_path(out_path + ".pre.onnx") as pre, atomic_path(out_path) as tmp:
         quant_pre_process(fp32_path, pre, skip_symbolic_shape=False)  # shape inference + BN folding, as ORT recommends
+        unshare_initializers(pre)
         float_nodes = head_nodes(pre) if cfg.float_head else []
         quantize_static(
             pre, tmp, reader,

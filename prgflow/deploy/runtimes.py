@@ -115,9 +115,11 @@ def in_static_batches(fn: Callable[[np.ndarray], np.ndarray], batch: int) -> Cal
 def ort_runner(name: str, path: str, cfg: RuntimeConfig, notes: str) -> Runner:
     sess = ort_session(path, cfg)
     graph_input = sess.get_inputs()[0]
+    # looked up once: at batch 1 the small graphs take 0.15-0.35 ms, and every attribute read of the bindings counts
+    feed, outputs = graph_input.name, [sess.get_outputs()[0].name]
 
     def run(x: np.ndarray) -> np.ndarray:
-        return sess.run(None, {graph_input.name: x})[0].astype(np.float64)
+        return sess.run(outputs, {feed: x})[0].astype(np.float64)
 
     static = graph_input.shape[0] if isinstance(graph_input.shape[0], int) else 0
     return Runner(name, in_static_batches(run, static) if static else run, path, notes)
@@ -136,7 +138,8 @@ def _ort_fp32(name: str, warp: str):
     def factory(model: LoadedModel, cfg: RuntimeConfig) -> Runner:
         ort = require("onnxruntime", f"the {name} runtime", DeployError)
 
-        return ort_runner(name, fp32_onnx(model, cfg, warp), cfg, f"onnxruntime {ort.__version__}, fp32, {warp} warp")
+        graph = "lean separable graph" if warp == "separable" else f"{warp} warp"
+        return ort_runner(name, fp32_onnx(model, cfg, warp), cfg, f"onnxruntime {ort.__version__}, fp32, {graph}")
 
     return factory
 
@@ -177,7 +180,7 @@ def _openvino(name: str, int8: bool, precision: str = "f32"):
 
         path = int8_onnx(model, cfg)[0] if int8 else fp32_onnx(model, cfg)
         fn, notes = openvino_runner_fn(path, cfg.threads, precision)
-        return Runner(name, fn, path, notes + (", the QDQ int8 graph of ort-int8" if int8 else ", the fp32 graph, separable warp"))
+        return Runner(name, fn, path, notes + (", the QDQ int8 graph of ort-int8" if int8 else ", the fp32 graph, lean separable"))
 
     return factory
 
