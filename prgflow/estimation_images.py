@@ -29,8 +29,11 @@ import numpy as np
 
 from prgflow.data.pairs import PATCH_SIZE
 from prgflow.errors import DataError, InputError
+from prgflow.estimators.registry import DEFAULT_ESTIMATOR
+from prgflow.metrics import to_pixels
 
 FIT_MODES = ("crop", "resize")
+DEFAULT_MODEL = DEFAULT_ESTIMATOR.removesuffix("+lk")  # refined unless refine=False
 MIN_RESIZE_SIDE = 32
 ACCEPTED = "8- or 16-bit integer, or float in [0, 1]"
 
@@ -115,34 +118,68 @@ def centre_patch(img: np.ndarray, fit: str) -> tuple[np.ndarray, float]:
     raise InputError(f"fit must be one of {FIT_MODES}, not {fit!r}")
 
 
+def _on_device(name: str) -> str:
+    """The estimator that ``device`` can run: a shipped graph (``NAME@ort-fp32``) becomes the PyTorch network
+    of the same weights (``NAME``); another runtime cannot take a device."""
+    from prgflow.shipped import GRAPH_RUNTIME
+
+    refined = name.endswith("+lk")
+    inner = name.removesuffix("+lk")
+    net, sep, runtime = inner.rpartition("@")
+    if not sep:
+        return name
+    if runtime != GRAPH_RUNTIME:
+        raise InputError(f"a device applies to PyTorch networks; {inner} runs under {runtime} on the CPU "
+                         "(give --model NAME, a shipped name, for the PyTorch network)")
+    return net + ("+lk" if refined else "")
+
+
 def estimate_images(
-    path1: str, path2: str, model: str = "resnet4-t2s2-large", fit: str = "crop", device=None, refine: bool = True
+    path1: str, path2: str, model: str = DEFAULT_MODEL, fit: str = "crop", device=None, refine: bool = True
 ) -> dict:
     """Estimate ``s, tx, ty`` from image file ``path1`` to ``path2`` (files as the module docstring accepts).
 
+    ``model``: any estimator name of :func:`prgflow.estimators.create_estimator` (a shipped network, by
+    default from its ONNX graph, ``NAME`` for the PyTorch network, a run folder, a classical baseline);
+    ``refine`` adds ``+lk``.  ``device`` (other than the CPU) runs the PyTorch network: the default's
+    shipped graph is replaced by the PyTorch network of the same weights.
     Convention: content of image 1 at normalised ``x`` appears in image 2 at
     ``H x`` (:mod:`prgflow.estimator`); ``tx_px, ty_px`` are in pixels of the
     input images (right, down).  Everything is checked before the model loads.
     """
-    from prgflow.estimator import Estimator, resolve_device
+    from prgflow.estimators import create_estimator
+    from prgflow.estimators.refined import confidence_of_estimate
 
     if fit not in FIT_MODES:
         raise InputError(f"fit must be one of {FIT_MODES}, not {fit!r}")
+    if not isinstance(model, str) or not model.strip():
+        raise InputError(f"model must be an estimator name, got {model!r}")
+    name = model.strip()
+    if refine and not name.endswith("+lk"):
+        name += "+lk"
+    if device is not None and str(device).strip().lower() not in ("", "auto", "cpu"):
+        name = _on_device(name)
+        from prgflow.estimator import resolve_device
+
+        resolve_device(device)  # checked before any image is read
     check_image_path(path1, "image1")
     check_image_path(path2, "image2")
-    resolve_device(device)
     img1, img2 = read_image(path1, "image1"), read_image(path2, "image2")
     if img1.shape != img2.shape:
         raise InputError(f"{path1} is {img1.shape[1]}x{img1.shape[0]} but {path2} is {img2.shape[1]}x{img2.shape[0]}; "
                          "give two images of the same size")
     p1, scale = centre_patch(img1, fit)
     p2, _ = centre_patch(img2, fit)
-    est = Estimator.from_pretrained(model, device=device)
-    hs, conf = est.estimate_with_confidence(p1, p2, refine=refine)
+    est = create_estimator(name, device=device)
+    if est.card.kind == "refined":
+        hs, conf = est.estimate_with_score(p1, p2)
+    else:
+        hs = est.estimate(p1, p2)
+        conf = confidence_of_estimate(hs, p1, p2)
     h = hs[0]
-    px = Estimator.to_pixels(h, scale)
+    px = to_pixels(h, scale)
     return {
-        "model": est.name + ("+lk" if refine else ""), "fit": fit, "confidence": float(conf[0]), "patch_source_px": int(round(PATCH_SIZE * scale)),
+        "model": est.name, "fit": fit, "confidence": float(conf[0]), "patch_source_px": int(round(PATCH_SIZE * scale)),
         "s": float(h[0]), "tx": float(h[1]), "ty": float(h[2]),
         "tx_px": float(px[1]), "ty_px": float(px[2]),
         "convention": "content of image1 at x appears in image2 at H x; H = [[1+s,0,tx],[0,1+s,ty],[0,0,1]] in coordinates normalised to a 300 px crop (1 unit = 150 px)",

@@ -29,27 +29,14 @@ from prgflow.estimators.patches import PATCH_RULE, as_patch_batch, match_channel
 from prgflow.estimators.patches import check_pair as _checked_pair
 from prgflow.estimators.patches import grey_uint8 as _grey_uint8
 from prgflow.estimators.patches import patch_values as _patch_values  # noqa: F401
-from prgflow.metrics import TRUE_TRANS_PX
+from prgflow.metrics import to_pixels
 from prgflow.models import ModelSpec, create_model_from_spec
 from prgflow.models.budget import Widths
-from prgflow.models.weights import MODEL_KEYS, last_weights, load_weights, read_json_mapping
-
-PRETRAINED_DIR = os.path.join(os.path.dirname(__file__), "pretrained")
-
+from prgflow.io_utils import read_json_mapping
+from prgflow.models.weights import last_weights, load_weights
+from prgflow.shipped import MODEL_KEYS, PRETRAINED_DIR, list_shipped  # noqa: F401 - PRETRAINED_DIR stays importable here
 
 CONFIG_KEYS = MODEL_KEYS  # what a model's config.json must name
-
-
-def _read_eval(path: str) -> list:
-    """A shipped model's ``eval.json`` (a list of rows); missing -> ``[]``."""
-    if not os.path.isfile(path):
-        return []
-    try:
-        with open(path, encoding="utf-8") as f:
-            rows = json.load(f)
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
-        raise CheckpointError(f"cannot read eval file {path}: {err}") from None
-    return rows if isinstance(rows, list) else []
 
 
 def _read_config(path: str) -> dict:
@@ -171,21 +158,9 @@ class Estimator:
 
     @staticmethod
     def list_pretrained() -> list[dict]:
-        """The shipped models: name, architecture, size, warps, training steps and their eval numbers."""
-        out = []
-        if not os.path.isdir(PRETRAINED_DIR):
-            return out
-        for name in sorted(os.listdir(PRETRAINED_DIR)):
-            d = os.path.join(PRETRAINED_DIR, name)
-            if not os.path.isfile(os.path.join(d, "model.safetensors")):
-                continue
-            cfg = read_json_mapping(os.path.join(d, "config.json"), "model config", CONFIG_KEYS)
-            ev = _read_eval(os.path.join(d, "eval.json"))
-            out.append({"name": name, "arch": cfg["arch"], "size": cfg["size"], "warps": cfg["warps"],
-                        "resolution": int(cfg.get("resolution", 128)), "grey": cfg.get("grey", True),
-                        "gamma": cfg.get("gamma"), "trained_steps": cfg.get("trained_steps"),
-                        "warm_start_steps": cfg.get("warm_start_steps", 0), "eval": ev})
-        return out
+        """The shipped models: name, architecture, size, warps, training steps and their eval numbers
+        (:func:`prgflow.shipped.list_shipped`)."""
+        return list_shipped()
 
     @property
     def grey(self) -> bool:
@@ -220,34 +195,28 @@ class Estimator:
         score itself peaks more than 2 paper px away); 0 where there is no
         estimate.
         """
-        from prgflow.refinement import RefinedEstimator, alignment_score, load_calibration
+        from prgflow.refinement import RefinedEstimator, load_calibration
         from prgflow.refinement.confidence import certifiability_batch, confidence_from_zncc
-        from prgflow.refinement.hybrid import HybridConfig, alignment_patches
+        from prgflow.refinement.hybrid import HybridConfig, alignment_patches, estimate_confidence
 
         a, b = _checked_pair(p1, p2)
         a, b = a.reshape(-1, *a.shape[-3:]), b.reshape(-1, *b.shape[-3:])
         u1, u2 = (np.round(x * 255.0).astype(np.uint8) for x in (a, b))
         g1, g2 = _grey_uint8(a), _grey_uint8(b)
         cfg = HybridConfig()
-        v1, v2 = alignment_patches(u1, u2, cfg.align_channel, (g1, g2))  # what the refinement and the score see
-        if refine:
-            res = RefinedEstimator(self, self.name + "+lk", batched=True, config=cfg).estimate_with_score(u1, u2)
-            h, zncc = res.h, res.zncc
-        else:
+        if not refine:
             h = self.estimate(a, b).reshape(-1, 3)  # the network's own input path (float luma)
-            zncc = np.array([alignment_score(x, y, hk)[0] for x, y, hk in zip(v1, v2, h)])
+            return h, estimate_confidence(h, u1, u2, cfg, (g1, g2))
+        res = RefinedEstimator(self, self.name + "+lk", batched=True, config=cfg).estimate_with_score(u1, u2)
+        v1, v2 = alignment_patches(u1, u2, cfg.align_channel, (g1, g2))  # what the refinement and the score see
         cal = load_calibration()
-        return h, confidence_from_zncc(zncc, cal, certifiability_batch(v1, v2, h, cal))
+        return res.h, confidence_from_zncc(res.zncc, cal, certifiability_batch(v1, v2, res.h, cal))
 
     def _match_channels(self, x: np.ndarray) -> np.ndarray:
         return match_channels(x, self.grey)  # ITU-R 601 luma, as in training
 
     @staticmethod
     def to_pixels(h: np.ndarray, patch_scale: float = 1.0) -> np.ndarray:
-        """``[..., 3]`` -> ``[..., 3]``: zoom factor minus one, and the content shift in pixels.
-
-        ``patch_scale`` = input pixels per patch pixel (1 for a centre crop,
-        ``L / 128`` when an ``L`` px square was resized to the patch).
-        """
-        h = np.asarray(h, dtype=np.float64)
-        return np.concatenate([h[..., :1], h[..., 1:3] * TRUE_TRANS_PX * patch_scale], axis=-1)
+        """``[..., 3]`` -> ``[..., 3]``: zoom factor minus one, and the content shift in pixels
+        (:func:`prgflow.metrics.to_pixels`)."""
+        return to_pixels(h, patch_scale)

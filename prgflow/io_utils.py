@@ -19,7 +19,7 @@ import tempfile
 from contextlib import contextmanager
 from typing import Any, Iterator
 
-from prgflow.errors import InputError
+from prgflow.errors import CheckpointError, InputError
 
 
 def _umask() -> int:
@@ -157,3 +157,20 @@ def sha256_file(path: str) -> str:
         for block in iter(lambda: f.read(1 << 20), b""):
             digest.update(block)
     return digest.hexdigest()
+
+
+def read_json_mapping(path: str, what: str, required: tuple[str, ...] = ()) -> dict:
+    """A JSON file that must hold an object with the ``required`` keys; :class:`CheckpointError` naming ``path``."""
+    try:
+        with open(path, encoding="utf-8") as f:
+            obj = json.load(f)
+    except FileNotFoundError:
+        raise CheckpointError(f"{what} not found: {path}") from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
+        raise CheckpointError(f"{what} {path} is unreadable or corrupt ({err}); restore it or re-train") from None
+    if not isinstance(obj, dict):
+        raise CheckpointError(f"{what} {path} holds a JSON {type(obj).__name__}, not an object; restore it or re-train")
+    missing = [k for k in required if k not in obj]
+    if missing:
+        raise CheckpointError(f"{what} {path} lacks {', '.join(repr(k) for k in missing)}; restore it or re-train")
+    return obj

@@ -90,3 +90,13 @@ def summarize(pred: np.ndarray, truth: np.ndarray, threshold_px: float = FAILURE
 def accuracy(e_scale: float, e_trans: float, i_scale: float, i_trans: float) -> float:
     """Paper Eq. (Acc) with its typo fixed: ``(1 - (E_s + E_t) / (I_s + I_t)) * 100``."""
     return (1.0 - (e_scale + e_trans) / (i_scale + i_trans)) * 100.0
+
+
+def to_pixels(h: np.ndarray, patch_scale: float = 1.0) -> np.ndarray:
+    """``[..., 3]`` -> ``[..., 3]``: zoom factor minus one, and the content shift in pixels.
+
+    ``patch_scale`` = input pixels per patch pixel (1 for a centre crop,
+    ``L / 128`` when an ``L`` px square was resized to the patch).
+    """
+    h = np.asarray(h, dtype=np.float64)
+    return np.concatenate([h[..., :1], h[..., 1:3] * TRUE_TRANS_PX * patch_scale], axis=-1)

@@ -1,10 +1,12 @@
 """Optional third-party packages: one place that imports them and names the pip extra that brings each.
 
-The base install carries what ``prgflow fly`` needs (torch, numpy, scipy,
-OpenCV, safetensors, PyYAML, tqdm).  Everything else is an extra declared in
-``pyproject.toml``; a feature that needs one calls :func:`require`, so a user
-without it gets one line that says which extra to install, e.g.
-``pip install "prgflow[onnx]"``.
+The base install carries what ``prgflow fly`` needs (numpy, scipy, OpenCV,
+ONNX Runtime, safetensors, PyYAML, tqdm): the default estimator runs the
+shipped network from its ONNX graph (:mod:`prgflow.shipped`).  Everything else
+is an extra declared in ``pyproject.toml``, PyTorch included (training, the
+PyTorch networks, export); a feature that needs one calls :func:`require`, and
+a command that meets a missing one stops with one line that says which extra
+to install, e.g. ``pip install "prgflow[torch]"``.
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ from prgflow.errors import ConfigError, PRGFlowError
 
 # top-level module -> the extra of pyproject.toml that installs it
 EXTRAS: dict[str, str] = {
+    "torch": "torch",
     "onnx": "onnx",
     "onnxruntime": "onnx",
     "onnxscript": "onnx",

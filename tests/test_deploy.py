@@ -11,7 +11,8 @@ from prgflow.deploy.graph import DeployNet, separable_warp
 from prgflow.deploy.loading import FinalPrediction, LoadedModel
 from prgflow.deploy.onnx_export import ExportConfig, export_onnx, op_types
 from prgflow.deploy.quantize import PairCalibrationReader, QuantConfig, calibration_batches, quantize_model
-from prgflow.deploy.runtimes import RUNTIMES, RuntimeConfig, network_input, ort_runner
+from prgflow.deploy.runtimes import RUNTIMES
+from prgflow.deploy.runner import RuntimeConfig, network_input, ort_runner
 from prgflow.deploy.speed import SpeedConfig, add_orb_ratios, peak_fraction, rows_to_markdown, run_speed, time_call
 from prgflow.deploy.sweeps import vanilla_ps1
 from prgflow.errors import DeployError, InputError, RegistryError
@@ -299,7 +300,7 @@ def test_tflite_int8_of_a_shipped_model_keeps_its_accuracy(tmp_path):
     """Full int8 (int8 warp included) within the issue's 0.3 px of float32 on gamma1 (it was +10 px)."""
     pytest.importorskip("litert_torch")
     from prgflow.estimators.deploy_model import load_model
-    from prgflow.deploy.quantize import accuracy_change
+    from prgflow.evaluation.runtime_accuracy import accuracy_change
     from prgflow.deploy.tflite import convert_tflite, quantize_tflite_int8, tflite_runner
 
     model = load_model("vanilla4-t2s2-small-half")

@@ -8,7 +8,7 @@ from prgflow.deploy.graph import DeployNet, separable_warp
 from prgflow.deploy.lean_graph import LeanDeployNet, deploy_block, sampling_basis, standardise
 from prgflow.deploy.onnx_export import ExportConfig, export_onnx
 from prgflow.deploy.quantize import QuantConfig, quantize_model
-from prgflow.deploy.runtimes import RuntimeConfig, network_input, ort_runner
+from prgflow.deploy.runner import RuntimeConfig, network_input, ort_runner
 from prgflow.errors import DeployError
 from prgflow.models import create_model
 from prgflow.models.budget import Widths

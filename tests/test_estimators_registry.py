@@ -50,7 +50,7 @@ NAMES = [_param(n) for n in list_estimators()]
 @pytest.fixture(scope="module")
 def build(tmp_path_factory):
     """``build(name)``: one estimator per name for the whole module (exports go to a temporary folder)."""
-    from prgflow.deploy.runtimes import RuntimeConfig
+    from prgflow.deploy.runner import RuntimeConfig
 
     workdir = str(tmp_path_factory.mktemp("exports"))
     cache: dict[str, PairEstimator] = {}

@@ -10,8 +10,9 @@ from prgflow.deploy.graph import DeployNet
 from prgflow.deploy.loading import LoadedModel
 from prgflow.estimators.deploy_model import load_model
 from prgflow.deploy.onnx_export import ExportConfig, export_onnx
-from prgflow.deploy.runtime_accuracy import runtime_accuracy
-from prgflow.deploy.runtimes import RUNTIMES, RuntimeConfig, network_input
+from prgflow.evaluation.runtime_accuracy import runtime_accuracy
+from prgflow.deploy.runtimes import RUNTIMES
+from prgflow.deploy.runner import RuntimeConfig, network_input
 from prgflow.errors import ConfigError, PRGFlowError
 from prgflow.estimator import Estimator
 from prgflow.models import ARCHS, create_model, spec_from_name

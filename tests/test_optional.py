@@ -70,18 +70,22 @@ def test_every_extra_named_by_an_error_is_declared_and_installs_its_module():
     for module, extra in optional.EXTRAS.items():
         assert extra in extras, f"{module}: extra {extra!r} missing from pyproject.toml"
     # the distribution that provides each module is in its extra (directly, or through prgflow[onnx])
-    provides = {"onnx": "onnx", "onnxruntime": "onnxruntime", "onnxscript": "onnxscript", "openvino": "openvino",
+    provides = {"torch": "torch", "onnx": "onnx", "onnxruntime": "onnxruntime", "onnxscript": "onnxscript", "openvino": "openvino",
                 "litert_torch": "litert-torch", "ai_edge_quantizer": "ai-edge-quantizer", "tensorboard": "tensorboard",
                 "rosbags": "rosbags", "pymavlink": "pymavlink", "matplotlib": "matplotlib"}
     for module, dist in provides.items():
         assert any(req.startswith(dist) for req in extras[optional.EXTRAS[module]]), (module, dist)
 
 
-def test_the_base_install_carries_no_optional_package():
+def test_the_base_install_is_what_fly_needs_and_torch_is_an_extra():
     project = _pyproject()["project"]
     names = {req.split(">")[0].split("=")[0].split("<")[0].strip().lower() for req in project["dependencies"]}
-    assert names == {"torch", "numpy", "scipy", "opencv-python-headless", "safetensors", "pyyaml", "tqdm"}
-    assert not any(req.startswith("torch==") for req in project["dependencies"])  # a range, not a pin
+    # prgflow fly runs the shipped graph under ONNX Runtime (tests/test_without_torch.py runs it without torch)
+    assert names == {"numpy", "scipy", "opencv-python-headless", "onnxruntime", "safetensors", "pyyaml", "tqdm"}
+    (torch_req,) = project["optional-dependencies"]["torch"]
+    assert torch_req.startswith("torch>=") and "<" in torch_req  # a range the CPU wheel satisfies, not a pin
+    for extra in ("onnx", "tflite", "all", "test"):  # what exports or trains brings PyTorch with it
+        assert any("torch" in req for req in project["optional-dependencies"][extra]), extra
     assert "scikit-learn" not in json.dumps(project)  # nothing needs it any more
 
 
@@ -97,7 +101,7 @@ def test_onnx_export_without_onnx_is_one_line_naming_the_extra(monkeypatch, tmp_
 
 
 def test_ort_runtime_without_onnxruntime_names_the_extra(monkeypatch, tmp_path):
-    from prgflow.deploy.runtimes import RuntimeConfig, ort_session
+    from prgflow.deploy.runner import RuntimeConfig, ort_session
 
     _hide(monkeypatch, "onnxruntime")
     with pytest.raises(DeployError, match=r"prgflow\[onnx\]"):

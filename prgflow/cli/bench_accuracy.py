@@ -28,8 +28,9 @@ def run(args: argparse.Namespace) -> int:
 
     from prgflow.data import ALL_SET_NAMES, SET_NAMES
     from prgflow.estimators.deploy_model import load_model
-    from prgflow.deploy.runtime_accuracy import runtime_accuracy, runtime_accuracy_markdown
-    from prgflow.deploy.runtimes import RUNTIMES, RuntimeConfig
+    from prgflow.evaluation.runtime_accuracy import runtime_accuracy, runtime_accuracy_markdown
+    from prgflow.deploy.runtimes import RUNTIMES
+    from prgflow.deploy.runner import RuntimeConfig
     from prgflow.deploy.speed import machine_name
     from prgflow.io_utils import write_text_atomic
 

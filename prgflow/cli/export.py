@@ -14,10 +14,8 @@ import argparse
 import os
 
 from prgflow.cli.options import STDOUT, add_json_option, check_outputs, nonneg_int, positive_int, write_json_result
+from prgflow.deploy.export_job import FORMATS, LITERT, SUFFIXES, ExportOptions, ExportResult, export_model
 from prgflow.errors import InputError, PRGFlowError
-
-FORMATS = ("onnx", "onnx-int8", "tflite", "tflite-int8")
-SUFFIXES = {"onnx": ".onnx", "onnx-int8": ".int8.onnx", "tflite": ".tflite", "tflite-int8": ".int8.tflite"}
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -42,6 +40,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--accuracy-runtime", choices=("onnxruntime", "openvino"), default="onnxruntime",
                    help="runtime that runs both graphs for the accuracy change (openvino: the optional extra)")
     p.add_argument("--edgetpu", action="store_true", help="list the operators an Edge TPU would not run")
+    p.add_argument("--ship", action="store_true",
+                   help="onnx, a shipped model: write its graph into its folder with graph.json (weights sha256, parity, "
+                        "frozen-set medians against PyTorch on --accuracy-pairs pairs a set): what NAME@ort-fp32 and the "
+                        "base install (no PyTorch) run")
     p.add_argument("--tensor-report", default="", metavar="CSV",
                    help="tflite-int8: every operator's int8 output against float32 on one training-distribution pair (not a calibration one), as CSV")
     add_json_option(p, "the files written and the parity, accuracy-change and Edge TPU figures")
@@ -49,60 +51,47 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from prgflow.deploy.edgetpu import report_from_onnx, report_from_tflite
     from prgflow.estimators.deploy_model import load_model
-    from prgflow.deploy.onnx_export import ExportConfig, export_onnx
+    from prgflow.evaluation.runtime_accuracy import accuracy_change
 
     check_options(args)
+    if args.ship:
+        return _ship(args)
     model = load_model(args.model)
-    ext = SUFFIXES[args.format]
-    out = args.out or f"{model.name}{ext}"
-    fp32 = fp32_path(out, args.format)
-    check_output_paths(args, out, fp32)
+    options = export_options(args)
+    check_output_paths(args, *options.paths(model.name))
     if not model.pretrained:
         print(f"note: {model.name} has random weights (speed and format checks only; accuracy figures are meaningless)")
-    # what --json holds; each step below adds what it wrote and measured
-    result = {"model": model.name, "pretrained": model.pretrained, "format": args.format, "out": out, "files": [fp32]}
-    if args.format.startswith("onnx"):
-        # the Edge TPU compiles TFLite, which keeps graph.py's graph: analyse that one, not the lean ONNX graph
-        cfg = ExportConfig(opset=args.opset, dynamic_batch=args.static_batch == 0, batch=args.static_batch or 1, warp=args.warp,
-                           lean=not args.edgetpu)
-        rep = export_onnx(model.module, fp32, model.in_channels, cfg)
-        print(f"wrote {fp32}: opset {rep.opset}, {'dynamic' if rep.dynamic_batch else 'static'} batch, "
-              f"parity vs PyTorch {rep.parity_max_abs:.1e}")
-        result.update(opset=rep.opset, dynamic_batch=rep.dynamic_batch, parity_max_abs=rep.parity_max_abs)
-        final = fp32
-        if args.format == "onnx-int8":
-            final = _int8_onnx(args, model, fp32, out, result)
-        if args.edgetpu:
-            result["edgetpu"] = _print_edgetpu(report_from_onnx(model.name, final))
-        write_json_result(args.json, result)
-        return 0
-    from prgflow.deploy.tflite import convert_tflite, io_types, quantize_tflite_int8, tflite_ops, tflite_runner
+    result = export_model(model, options, accuracy=accuracy_change, on_step=_print_step)
+    write_json_result(args.json, result.to_dict())
+    return 0
 
-    convert_tflite(model.module, fp32, model.in_channels, batch=args.static_batch or 1, warp=args.warp)
-    print(f"wrote {fp32} (float32, static batch {args.static_batch or 1})")
-    result.update(static_batch=args.static_batch or 1)
-    final = fp32
-    if args.format == "tflite-int8":
-        from prgflow.deploy.quantize import calibration_batches
 
-        final = quantize_tflite_int8(fp32, out, calibration_batches(model.in_channels, _quant_config(args, model)))
-        print(f"wrote {final} (int8 weights and activations; graph input {io_types(final)[0]}, output {io_types(final)[1]})")
-        result["files"].append(final)
-        result.update(input_type=io_types(final)[0], output_type=io_types(final)[1])
-        if args.tensor_report:
-            result["tensor_report"] = _write_tensor_report(args.tensor_report, fp32, final, model, args)
-            result["files"].append(args.tensor_report)
-        if args.accuracy_pairs > 0:
-            runners = [tflite_runner(n, p, os.cpu_count() or 1) for n, p in (("fp32", fp32), ("int8", final))]
-            result["accuracy_runtime"] = "litert"
-            result["accuracy_change"] = _print_accuracy_change(runners, model, args.accuracy_pairs, "the LiteRT interpreter")
-    if args.edgetpu:
-        from prgflow.deploy.tflite import float32_ops
+def export_options(args: argparse.Namespace) -> ExportOptions:
+    return ExportOptions(format=args.format, out=args.out, static_batch=args.static_batch, opset=args.opset, warp=args.warp,
+                         quant_format=args.quant_format, calibration=args.calibration,
+                         calibration_pairs=args.calibration_pairs, calibration_gamma=args.calibration_gamma,
+                         calibration_method=args.calibration_method, float_head=args.float_head,
+                         accuracy_pairs=args.accuracy_pairs, accuracy_runtime=args.accuracy_runtime, edgetpu=args.edgetpu,
+                         tensor_report=args.tensor_report)
 
-        result["edgetpu"] = _print_edgetpu(report_from_tflite(model.name, tflite_ops(final), io_types(final), float32_ops(final)))
-    write_json_result(args.json, result)
+
+def _ship(args: argparse.Namespace) -> int:
+    from prgflow.deploy.ship import ship_graph
+    from prgflow.shipped import GRAPH_FILE, is_shipped, shipped_dir
+
+    if args.format != "onnx" or args.out or args.static_batch or args.edgetpu or args.opset != 17 or args.warp != "separable":
+        raise InputError("--ship writes the default graph (onnx, opset 17, dynamic batch, separable warp) into the "
+                         "model's folder: drop --format/--out/--static-batch/--opset/--warp/--edgetpu")
+    if not is_shipped(args.model):
+        raise InputError(f"--ship needs a shipped model name, not {args.model!r} (prgflow models --pretrained lists them)")
+    info = ship_graph(args.model, n=args.accuracy_pairs)
+    path = os.path.join(shipped_dir(args.model), GRAPH_FILE)
+    print(f"wrote {path}: opset {info['opset']}, {info['nodes']} nodes, parity vs PyTorch {info['parity_max_abs']:.1e}")
+    for r in info.get("accuracy", []):
+        print(f"  {r['set']:<14} PyTorch {r['torch_e_scale']:.3f} / {r['torch_e_trans']:.3f}  graph "
+              f"{r['graph_e_scale']:.3f} / {r['graph_e_trans']:.3f} paper px (n = {r['n']})")
+    write_json_result(args.json, {"model": args.model, "out": path, **info})
     return 0
 
 
@@ -136,16 +125,6 @@ def check_options(args: argparse.Namespace) -> None:
             raise InputError(f"--calibration {args.calibration}: {err}") from None
 
 
-def fp32_path(out: str, fmt: str) -> str:
-    """The float32 graph an int8 format is quantised from, beside ``out`` (``out`` itself for the float formats)."""
-    if fmt in ("onnx", "tflite"):
-        return out
-    ext = SUFFIXES[fmt]  # ".int8.onnx" / ".int8.tflite"
-    plain = ext.removeprefix(".int8")
-    base = out[: -len(ext)] if out.endswith(ext) else out.removesuffix(plain)
-    return f"{base}.fp32{plain}"
-
-
 def check_output_paths(args: argparse.Namespace, out: str, fp32: str) -> None:
     """Every file the export writes can be written, and none of them is the model it reads."""
     from prgflow.io_utils import ensure_writable_file
@@ -161,78 +140,54 @@ def check_output_paths(args: argparse.Namespace, out: str, fp32: str) -> None:
         raise InputError(f"--json {args.json}: is also an exported graph; give the JSON its own file")
 
 
-def _write_tensor_report(path: str, fp32: str, int8: str, model, args: argparse.Namespace) -> dict:
-    """Write the per-operator CSV; its path, size and worst relative error (for ``--json``)."""
-    import dataclasses
-
-    from prgflow.deploy.quantize import calibration_batches
-    from prgflow.deploy.tflite import compare_tensors
-    from prgflow.io_utils import write_text_atomic
-
-    one_pair = dataclasses.replace(_quant_config(args, model), n_pairs=1, batch=1, seed=12345)  # not a calibration pair
-    rows = compare_tensors(fp32, int8, calibration_batches(model.in_channels, one_pair)[0][:1])
-    lines = ["op,tensor,dtype,scale,fp32_max_abs,max_abs_error"]
-    lines += [f'{r["op"]},"{r["tensor"]}",{r["dtype"]},{r["scale"]:.6g},{r["fp32_max_abs"]:.6g},{r["max_abs_error"]:.6g}' for r in rows]
-    write_text_atomic(path, "\n".join(lines) + "\n")
-    worst = max(rows, key=lambda r: r["max_abs_error"] / (r["fp32_max_abs"] + 1e-12), default=None)
-    worst_rel = worst["max_abs_error"] / (worst["fp32_max_abs"] + 1e-12) if worst else None
-    print(f"wrote {path}: {len(rows)} operators" + (f"; largest relative error {worst_rel:.2f} "
-                                                     f"at {worst['op']} {worst['tensor']}" if worst else ""))
-    return {"path": path, "operators": len(rows), "largest_relative_error": worst_rel,
-            "largest_at": {"op": worst["op"], "tensor": worst["tensor"]} if worst else None}
+def _print_step(step: str, result: ExportResult) -> None:
+    """The lines of one finished step (prgflow.deploy.export_job.STEPS), as it finishes."""
+    _PRINTERS[step](result)
 
 
-def _int8_onnx(args: argparse.Namespace, model, fp32: str, out: str, result: dict) -> str:
-    """Quantise ``fp32`` into ``out`` (and measure the accuracy change); what it did goes into ``result``."""
-    from prgflow.deploy.quantize import quantize_model
-    from prgflow.deploy.runtimes import RuntimeConfig, ort_runner
-
-    qc = _quant_config(args, model)
-    quantize_model(fp32, model.in_channels, qc, out)
-    print(f"wrote {out}: {qc.describe()}")
-    result["files"].append(out)
-    result["quantization"] = qc.describe()
-    if args.accuracy_pairs > 0:
-        rc = RuntimeConfig(threads=os.cpu_count() or 1)
-        if args.accuracy_runtime == "openvino":
-            from prgflow.deploy.openvino_runtime import openvino_runner_fn
-            from prgflow.deploy.runtimes import Runner
-
-            runners = [Runner(n, openvino_runner_fn(p, rc.threads)[0], p) for n, p in (("fp32", fp32), ("int8", out))]
-        else:
-            runners = [ort_runner("fp32", fp32, rc, ""), ort_runner("int8", out, rc, "")]
-        result["accuracy_runtime"] = args.accuracy_runtime
-        result["accuracy_change"] = _print_accuracy_change(runners, model, args.accuracy_pairs, args.accuracy_runtime)
-    return out
+def _print_float32(result: ExportResult) -> None:
+    fp32 = result.files[0]
+    if result.opset is not None:
+        print(f"wrote {fp32}: opset {result.opset}, {'dynamic' if result.dynamic_batch else 'static'} batch, "
+              f"parity vs PyTorch {result.parity_max_abs:.1e}")
+    else:
+        print(f"wrote {fp32} (float32, static batch {result.static_batch})")
 
 
-def _print_accuracy_change(runners, model, pairs: int, runtime: str) -> list[dict]:
-    from prgflow.deploy.quantize import accuracy_change
+def _print_int8(result: ExportResult) -> None:
+    if result.quantization is not None:
+        print(f"wrote {result.out}: {result.quantization}")
+    else:
+        print(f"wrote {result.files[1]} (int8 weights and activations; graph input {result.input_type}, "
+              f"output {result.output_type})")
 
-    rows = accuracy_change(*runners, model.in_channels, pairs)
+
+def _print_tensor_report(result: ExportResult) -> None:
+    rep = result.tensor_report
+    worst = rep.largest_at
+    print(f"wrote {rep.path}: {rep.operators} operators" + (f"; largest relative error {rep.largest_relative_error:.2f} "
+                                                            f"at {worst['op']} {worst['tensor']}" if worst else ""))
+
+
+def _print_accuracy(result: ExportResult) -> None:
+    runtime = "the LiteRT interpreter" if result.accuracy_runtime == LITERT else result.accuracy_runtime
     print(f"accuracy change on the frozen sets, both graphs run by {runtime}:")
     print(f"{'set':14} {'fp32 Es':>8} {'int8 Es':>8} {'dEs':>6} {'fp32 Et':>8} {'int8 Et':>8} {'dEt':>6}  (median, paper px)")
-    for r in rows:
+    for r in result.accuracy_change:
         print(f"{r['set']:14} {r['fp32_e_scale']:8.2f} {r['int8_e_scale']:8.2f} {r['delta_e_scale']:+6.2f} "
               f"{r['fp32_e_trans']:8.2f} {r['int8_e_trans']:8.2f} {r['delta_e_trans']:+6.2f}")
-    return rows
 
 
-def _quant_config(args: argparse.Namespace, model):
-    from prgflow.deploy.quantize import QuantConfig
-
-    return QuantConfig(quant_format=args.quant_format, source=args.calibration, gamma=args.calibration_gamma or model.gamma,
-                       n_pairs=args.calibration_pairs, calibrate_method=args.calibration_method,
-                       float_head=args.float_head)
-
-
-def _print_edgetpu(rep) -> dict:
-    doc = {"source": rep.source, "fully_mappable": rep.fully_mappable, "unsupported": rep.unsupported, "notes": list(rep.notes)}
+def _print_edgetpu(result: ExportResult) -> None:
+    rep = result.edgetpu
     if rep.fully_mappable:
         print(f"Edge TPU ({rep.source}): every operator is on the supported list")
-        return doc
+        return
     ops = ", ".join(f"{k} x{v}" for k, v in rep.unsupported.items()) or "none"
     print(f"Edge TPU ({rep.source}): not supported: {ops}")
     for n in rep.notes:
         print(f"  also: {n}")
-    return doc
+
+
+_PRINTERS = {"float32": _print_float32, "int8": _print_int8, "tensor_report": _print_tensor_report,
+             "accuracy": _print_accuracy, "edgetpu": _print_edgetpu}

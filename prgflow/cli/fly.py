@@ -1,9 +1,10 @@
 """``prgflow fly``: simulate (or read) a flight, run the odometry, print the paper's Table "TrajEval".
 
-Thin layer: arguments -> :class:`PipelineConfig` + :func:`evaluate_flight`;
-then the table, TUM files (``evo_ape tum gt.txt est.txt`` reads them), a plot
-and, with ``--json``, machine-readable rows.  ``--fusion eskf`` replaces the
-paper's dead-reckoning by the IMU/flow/altimeter Kalman filter
+Thin layer: arguments -> :class:`~prgflow.odometry.fly.FlyConfig` ->
+:func:`~prgflow.odometry.fly.fly` (the flights, the odometry, its errors); here
+only the table, TUM files (``evo_ape tum gt.txt est.txt`` reads them) and a plot
+as each run finishes and, with ``--json``, machine-readable rows.
+``--fusion eskf`` replaces the paper's dead-reckoning by the IMU/flow/altimeter Kalman filter
 (:mod:`prgflow.odometry.fusion`); its rows and files carry ``+eskf`` after the
 estimator's name, so ``--fusion none eskf`` gives both side by side.
 ``--on-bad-imu/range/frame`` choose what a damaged ``--log`` gets (refused by
@@ -15,7 +16,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import logging
 import os
 
 import numpy as np
@@ -23,18 +23,14 @@ import numpy as np
 from prgflow import optional
 from prgflow.cli.odometry import add_policy_arguments, issues_line, load_fusion_config, policy_from_args
 from prgflow.cli.options import add_json_option, nonneg_int, positive_int, write_json_result
-from prgflow.errors import InputError
 from prgflow.io_utils import ensure_writable_dir, write_text_atomic
-from prgflow.odometry.derotate import PatchGeometry
-from prgflow.odometry.flights import PAPER_TRAJEVAL, FlightRun, evaluate_flight
-from prgflow.odometry.flow_estimators import DEFAULT_ESTIMATOR, build_flow_estimator
+from prgflow.odometry.flights import PAPER_TRAJEVAL, FlightRun
+from prgflow.odometry.flow_estimators import DEFAULT_ESTIMATOR
+from prgflow.odometry.fly import TRAJECTORIES, FlyConfig, check_config, fly, resolve_estimators
 from prgflow.odometry.fusion import FUSIONS
-from prgflow.odometry.pipeline import Z_SOURCES, PipelineConfig
+from prgflow.odometry.pipeline import Z_SOURCES
 from prgflow.trajectory.align import ALIGNERS
 from prgflow.trajectory.tum import Trajectory, write_tum
-
-TRAJECTORIES = ("circle", "moon", "line", "figure8", "square")
-log_ = logging.getLogger(__name__)
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
@@ -52,7 +48,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--alignment", default="posyaw", choices=ALIGNERS.names(), help="trajectory alignment (default posyaw)")
     p.add_argument("--camera-noise", action="store_true", help="simulate camera noise (blur, noise, exposure)")
     p.add_argument("--both-noise", action="store_true", help="run each flight without and with camera noise")
-    p.add_argument("--threads", type=positive_int, default=1, help="PyTorch threads for the network (default 1)")
+    p.add_argument("--threads", type=positive_int, default=1,
+                   help="threads of the network (ONNX Runtime session, or PyTorch process-wide; default 1)")
     p.add_argument("--seed", type=nonneg_int, default=0)
     p.add_argument("--duration", type=float, default=None, help="cut simulated flights to this many seconds")
     p.add_argument("--z-source", default="auto", choices=Z_SOURCES, help="vertical position from the zoom or the altimeter")
@@ -68,34 +65,6 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     add_json_option(p, "the configuration and the rows")
     p.add_argument("--no-plot", action="store_true")
     p.set_defaults(func=run)
-
-
-def _flights(args: argparse.Namespace):
-    if args.log:
-        from prgflow.simulation import read_euroc
-
-        yield os.path.basename(os.path.normpath(args.log)), False, read_euroc(args.log, policy_from_args(args))
-        return
-    from prgflow.simulation import simulate_flight
-
-    noises = (False, True) if args.both_noise else (args.camera_noise,)
-    for traj in TRAJECTORIES if args.all else (args.trajectory,):
-        for noise in noises:
-            yield traj, noise, simulate_flight(traj, seed=args.seed, camera_noise=noise, duration=args.duration)
-
-
-def _check_options(args: argparse.Namespace) -> None:
-    """Option values every flight needs, checked before the first flight (a late failure loses the table)."""
-    if args.refine_passes < 0:
-        raise InputError(f"--refine-passes must be >= 0, got {args.refine_passes}")
-    if args.duration is None or args.log:
-        return
-    from prgflow.simulation import make_trajectory
-
-    for traj in TRAJECTORIES if args.all else (args.trajectory,):
-        full = make_trajectory(traj, seed=args.seed).duration
-        if not 0 < args.duration <= full + 1e-9:
-            raise InputError(f"--duration must lie in (0, {full:.2f}] s for trajectory {traj!r}, got {args.duration}")
 
 
 def _save(run: FlightRun, out: str, plot: bool) -> None:
@@ -114,12 +83,12 @@ def _save(run: FlightRun, out: str, plot: bool) -> None:
 
 
 def format_table(rows: list[dict], with_paper: bool) -> str:
-    head = f"{'Trajectory':<10} {'Estimator':<25} {'noise':<5} {'X':>6} {'Y':>6} {'Z':>6} {'RMSE':>6} {'%len':>5} {'Length':>7} {'fps':>7}"
+    head = f"{'Trajectory':<10} {'Estimator':<32} {'noise':<5} {'X':>6} {'Y':>6} {'Z':>6} {'RMSE':>6} {'%len':>5} {'Length':>7} {'fps':>7}"
     if with_paper:
         head += f" | {'paper X':>7} {'Y':>5} {'Z':>5} {'RMSE':>5} {'Length':>6}"
     lines = [head, "-" * len(head)]
     for r in rows:
-        line = (f"{r['trajectory']:<10} {r['estimator'][:25]:<25} {'yes' if r['camera_noise'] else 'no':<5} "
+        line = (f"{r['trajectory']:<10} {r['estimator'][:32]:<32} {'yes' if r['camera_noise'] else 'no':<5} "
                 f"{r['err_x_m']:6.3f} {r['err_y_m']:6.3f} {r['err_z_m']:6.3f} {r['rmse_m']:6.3f} "
                 f"{r['rmse_pct_of_length']:5.2f} {r['length_m']:7.2f} {r['frames_per_s']:7.0f}")
         if with_paper and r["trajectory"] in PAPER_TRAJEVAL:
@@ -132,50 +101,46 @@ def format_table(rows: list[dict], with_paper: bool) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    import torch
-
     # output paths and options first: a bad one must not cost the run (--json: checked by prgflow.cli.main)
     ensure_writable_dir(args.out, "--out")
-    _check_options(args)
-    torch.set_num_threads(max(1, args.threads))  # 1 by default: extra threads lose more to contention than they gain at batch 1
-    config = PipelineConfig(every=args.every, z_source=args.z_source, refine_passes=args.refine_passes,
-                            geometry=PatchGeometry(downscale=args.downscale),
-                            fusion_config=load_fusion_config(args.fusion_config), policy=policy_from_args(args))
-    estimators = {}
-    for name in args.estimator:  # resolve names before any flight is simulated, to fail fast
-        estimators[name] = build_flow_estimator(name, None) if name != "oracle" else None
-    rows = []
+    config = _config(args)
+    estimators = resolve_estimators(config.estimators, config.threads)  # before any flight is simulated, to fail fast
     os.makedirs(args.out, exist_ok=True)
     plot = not args.no_plot and optional.available("matplotlib")
     if not args.no_plot and not plot:  # the plot is a by-product: fly still runs, and says what brings it
         print(f"no trajectory plots: {optional.missing_message('matplotlib', 'plotting')} (or pass --no-plot)")
-    for traj, noise, log in _flights(args):
-        for name in args.estimator:
-            est = estimators[name] or build_flow_estimator(name, log)
-            for fusion in args.fusion:
-                run_ = evaluate_flight(log, est, dataclasses.replace(config, fusion=fusion), args.alignment,
-                                       trajectory=traj, camera_noise=noise)
-                if fusion != "none":
-                    run_ = dataclasses.replace(run_, estimator=f"{run_.estimator}+{fusion}")
-                _save(run_, args.out, plot=plot)
-                row = {**run_.row(), "fusion": fusion}
-                if run_.result.fusion is not None:  # what the filter did with the pairs
-                    f = run_.result.fusion
-                    row.update(fusion_used=int(f.vis_used.sum()), fusion_rejected=int(f.vis_rejected.sum()),
-                               fusion_skipped=int(f.vis_skipped.sum()), fusion_resets=f.resets)
-                rows.append(row)
-                print(format_table([rows[-1]], with_paper=False).splitlines()[-2], flush=True)
+
+    def show_and_save(run_: FlightRun, row: dict) -> None:  # as each flight finishes
+        _save(run_, args.out, plot=plot)
+        print(format_table([row], with_paper=False).splitlines()[-2], flush=True)
+
+    rows = fly(config, on_run=show_and_save, estimators=estimators).rows
     table = format_table(rows, with_paper=args.all or any(r["trajectory"] in PAPER_TRAJEVAL for r in rows))
     print()
     print(table)
     write_text_atomic(os.path.join(args.out, "table.txt"), table + "\n")
-    write_json_result(args.json, {"config": {"every": args.every, "alignment": args.alignment, "seed": args.seed,
-                                             "z_source": args.z_source, "refine_passes": args.refine_passes,
-                                             "downscale": args.downscale, "fusion": args.fusion,
-                                             "fusion_config": dataclasses.asdict(config.fusion_config),
-                                             "policy": dataclasses.asdict(config.policy)}, "rows": rows})
+    write_json_result(args.json, {"config": _config_record(config), "rows": rows})
     for r in rows:
         if r["sensor_issues"]:
             print(f"{r['trajectory']} {r['estimator']}: damaged log repaired as asked: {issues_line(r['sensor_issues'])}")
     print(f"TUM files{' and plots' if plot else ''} in {args.out} (check with: evo_ape tum <traj>-gt.txt <traj>-est.txt)")
     return 0
+
+
+def _config(args: argparse.Namespace) -> FlyConfig:
+    """The library's configuration of ``args``; its checks run before the ``--fusion-config`` file is read."""
+    config = FlyConfig(trajectories=TRAJECTORIES if args.all else (args.trajectory,), log=args.log,
+                       estimators=tuple(args.estimator), every=args.every, alignment=args.alignment,
+                       camera_noise=(False, True) if args.both_noise else (args.camera_noise,), threads=args.threads,
+                       seed=args.seed, duration=args.duration, z_source=args.z_source,
+                       refine_passes=args.refine_passes, downscale=args.downscale, fusions=tuple(args.fusion),
+                       policy=policy_from_args(args))
+    check_config(config)
+    return dataclasses.replace(config, fusion_config=load_fusion_config(args.fusion_config))
+
+
+def _config_record(config: FlyConfig) -> dict:
+    """The ``config`` object of ``--json``."""
+    return {"every": config.every, "alignment": config.alignment, "seed": config.seed, "z_source": config.z_source,
+            "refine_passes": config.refine_passes, "downscale": config.downscale, "fusion": list(config.fusions),
+            "fusion_config": dataclasses.asdict(config.fusion_config), "policy": dataclasses.asdict(config.policy)}

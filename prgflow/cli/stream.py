@@ -39,7 +39,7 @@ from prgflow.autopilot.optical_flow_rad import (
 )
 from prgflow.cli.fly import TRAJECTORIES
 from prgflow.cli.odometry import add_policy_arguments, policy_from_args
-from prgflow.cli.options import add_json_option, check_outputs, nonneg_int, positive_float, positive_int, write_json_result
+from prgflow.cli.options import add_json_option, check_outputs, nonneg_int, positive_float, positive_int, set_torch_threads, write_json_result
 from prgflow.errors import ConfigError, InputError
 from prgflow.flightlog import FlightLog
 from prgflow.io_utils import write_text_atomic
@@ -110,15 +110,13 @@ def fields_csv(flow: OpticalFlowRad) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    import torch
-
     check_options(args)  # fail fast, before anything is simulated
     address = parse_address(args.mavlink)
-    torch.set_num_threads(args.threads)  # 1 by default: extra threads lose more to contention than they gain at batch 1
     config = PipelineConfig(every=args.every, geometry=PatchGeometry(), policy=policy_from_args(args))
-    estimator = build_flow_estimator(args.estimator, None) if args.estimator != "oracle" else None
+    estimator = build_flow_estimator(args.estimator, None, args.threads) if args.estimator != "oracle" else None
+    set_torch_threads(args.threads)
     log = _flight(args)
-    estimator = estimator or build_flow_estimator(args.estimator, log)
+    estimator = estimator or build_flow_estimator(args.estimator, log, args.threads)
     conn = open_link(address, args.system_id, args.component_id)  # a refused TCP link fails before the long part
     try:
         stats, flight = _odometry_and_stream(args, log, estimator, config, conn, address)

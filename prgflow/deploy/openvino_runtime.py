@@ -52,7 +52,7 @@ def openvino_runner_fn(onnx_path: str, threads: int, precision: str = "f32") -> 
         raise DeployError(optional.missing_message("openvino", "the OpenVINO runtime"))
     ov = optional.require("openvino", "the OpenVINO runtime", DeployError)
 
-    from prgflow.deploy.runtimes import in_static_batches
+    from prgflow.deploy.runner import in_static_batches
 
     core = ov.Core()
     props = cpu_properties(threads, precision)

@@ -167,16 +167,3 @@ def quantize_model(fp32_path: str, in_channels: int, cfg: QuantConfig, out_path:
         os.unlink(out_path + ".pre.onnx")
     log.info("quantised %s -> %s (%s)", fp32_path, out_path, cfg.describe())
     return out_path
-
-
-def accuracy_change(fp32, int8, in_channels: int, n: int = 1000, sets: tuple[str, ...] | None = None) -> list[dict]:
-    """Median errors (paper px) of two runners on the frozen sets, and the int8 - fp32 change."""
-    from prgflow.deploy.runtime_accuracy import runtime_accuracy
-
-    rows = runtime_accuracy({"fp32": fp32, "int8": int8}, in_channels, n, sets)
-    out = []
-    for ref, q in zip(rows[0::2], rows[1::2]):  # per set: the fp32 row, then the int8 row
-        out.append(dict(set=ref["set"], n=n, fp32_e_scale=ref["e_scale"], fp32_e_trans=ref["e_trans"],
-                        int8_e_scale=q["e_scale"], int8_e_trans=q["e_trans"],
-                        delta_e_scale=q["delta_e_scale"], delta_e_trans=q["delta_e_trans"]))
-    return out

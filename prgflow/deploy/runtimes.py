@@ -1,78 +1,38 @@
 """A registry of inference runtimes: ``RUNTIMES.get(name)(model, cfg) -> Runner``.
 
-A :class:`Runner` is a callable ``runner(x) -> h``.
-
-Convention: ``x`` is float32 ``[B, 2C, 128, 128]`` in [0, 1] (P1's channels,
-then P2's), ``h`` is float64 ``[B, 3]`` = ``[s, tx, ty]``, crop-normalised
-(prgflow.data.pairs).  Static-shape runners (TFLite) accept any ``B`` and loop
-over their fixed batch.
+A :class:`~prgflow.deploy.runner.Runner` is a callable ``runner(x) -> h`` (the
+convention is written in :mod:`prgflow.deploy.runner`).  The module imports no
+torch: the registry's names are listed without it, and only the ``torch``
+runtime and the exports (which need the network) load it.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import os
-import tempfile
-from dataclasses import dataclass, field
-from typing import Callable
+from typing import TYPE_CHECKING, Callable
 
 import numpy as np
-import torch
 
-from prgflow.deploy.loading import FinalPrediction, LoadedModel
-from prgflow.errors import DeployError, InputError
+from prgflow.deploy.runner import RuntimeConfig, Runner, ort_runner, workdir
+from prgflow.errors import DeployError
 from prgflow.optional import require
 from prgflow.registry import Registry
 
-
-@dataclass
-class RuntimeConfig:
-    threads: int = 1
-    workdir: str = ""  # where exported graphs go; empty = a fresh temporary folder
-    calibration: str = "embedded:train+procedural"  # image source for int8 calibration (training distribution)
-    calibration_pairs: int = 256
-    static_batch: int = 1  # batch the static-shape formats (TFLite) are built for
-    ort_options: dict[str, str] = field(default_factory=dict)  # extra session config entries
-
-
-@dataclass
-class Runner:
-    name: str
-    fn: Callable[[np.ndarray], np.ndarray]
-    artifact: str = ""  # the exported file, if any
-    notes: str = ""
-
-    def __call__(self, x: np.ndarray) -> np.ndarray:
-        return self.fn(check_batch(x))
+if TYPE_CHECKING:
+    from prgflow.deploy.loading import LoadedModel
 
 
 RUNTIMES: Registry[Callable[[LoadedModel, RuntimeConfig], Runner]] = Registry("runtime")
 
 
-def check_batch(x: np.ndarray) -> np.ndarray:
-    if not isinstance(x, np.ndarray) or x.ndim != 4 or x.shape[2:] != (128, 128):
-        raise InputError(f"runtime input must be a float32 array [B, 2C, 128, 128], got {getattr(x, 'shape', type(x))}")
-    return np.ascontiguousarray(x, dtype=np.float32)
-
-
-def network_input(p1: np.ndarray, p2: np.ndarray) -> np.ndarray:
-    """Patches ``[N, 128, 128, C]`` uint8 twice -> ``[N, 2C, 128, 128]`` float32 in [0, 1]."""
-    if p1.shape != p2.shape or p1.ndim != 4:
-        raise InputError(f"need two [N, 128, 128, C] patch arrays of one shape, got {p1.shape} and {p2.shape}")
-    x = np.concatenate([p1, p2], axis=-1).transpose(0, 3, 1, 2)
-    return np.ascontiguousarray(x, dtype=np.float32) / 255.0
-
-
-def workdir(cfg: RuntimeConfig) -> str:
-    if not cfg.workdir:
-        cfg.workdir = tempfile.mkdtemp(prefix="prgflow-deploy-")
-    os.makedirs(cfg.workdir, exist_ok=True)
-    return cfg.workdir
-
-
 @RUNTIMES.register("torch")
 def torch_runtime(model: LoadedModel, cfg: RuntimeConfig) -> Runner:
     """PyTorch eager, fp32, ``torch.inference_mode``; threads set process-wide."""
+    import torch
+
+    from prgflow.deploy.loading import FinalPrediction
+
     torch.set_num_threads(cfg.threads)
     net = FinalPrediction(model.module).eval()
 
@@ -81,48 +41,6 @@ def torch_runtime(model: LoadedModel, cfg: RuntimeConfig) -> Runner:
             return net(torch.from_numpy(x)).numpy().astype(np.float64)
 
     return Runner("torch", run, notes=f"torch {torch.__version__}, eager fp32")
-
-
-def ort_session(path: str, cfg: RuntimeConfig):
-    ort = require("onnxruntime", "the ONNX Runtime runtimes", DeployError)
-
-    so = ort.SessionOptions()
-    so.intra_op_num_threads = cfg.threads
-    so.inter_op_num_threads = 1
-    so.execution_mode = ort.ExecutionMode.ORT_SEQUENTIAL
-    so.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
-    for k, v in cfg.ort_options.items():
-        so.add_session_config_entry(k, v)
-    return ort.InferenceSession(path, so, providers=["CPUExecutionProvider"])
-
-
-def in_static_batches(fn: Callable[[np.ndarray], np.ndarray], batch: int) -> Callable[[np.ndarray], np.ndarray]:
-    """Run ``fn`` (fixed batch ``batch``) over any number of pairs, zero-padding the last chunk."""
-
-    def run(x: np.ndarray) -> np.ndarray:
-        outs = []
-        for i in range(0, len(x), batch):
-            chunk = x[i:i + batch]
-            n = len(chunk)
-            if n < batch:
-                chunk = np.concatenate([chunk, np.zeros((batch - n, *chunk.shape[1:]), chunk.dtype)])
-            outs.append(np.asarray(fn(chunk))[:n])
-        return np.concatenate(outs).astype(np.float64)
-
-    return run
-
-
-def ort_runner(name: str, path: str, cfg: RuntimeConfig, notes: str) -> Runner:
-    sess = ort_session(path, cfg)
-    graph_input = sess.get_inputs()[0]
-    # looked up once: at batch 1 the small graphs take 0.15-0.35 ms, and every attribute read of the bindings counts
-    feed, outputs = graph_input.name, [sess.get_outputs()[0].name]
-
-    def run(x: np.ndarray) -> np.ndarray:
-        return sess.run(outputs, {feed: x})[0].astype(np.float64)
-
-    static = graph_input.shape[0] if isinstance(graph_input.shape[0], int) else 0
-    return Runner(name, in_static_batches(run, static) if static else run, path, notes)
 
 
 def fp32_onnx(model: LoadedModel, cfg: RuntimeConfig, warp: str = "separable") -> str:

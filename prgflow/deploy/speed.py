@@ -220,7 +220,7 @@ def pipeline_row(machine: str, duration: float | None = None, trajectory: str = 
 
 def benchmark_inputs(n: int, in_channels: int) -> np.ndarray:
     from prgflow.data import frozen_set
-    from prgflow.deploy.runtimes import network_input
+    from prgflow.deploy.runner import network_input
 
     fs = frozen_set("gamma1-clean", n=max(n, 1))
     return network_input(*fs.inputs(grey=in_channels == 1))[:n]
@@ -229,7 +229,8 @@ def benchmark_inputs(n: int, in_channels: int) -> np.ndarray:
 def run_speed(cfg: SpeedConfig) -> list[dict]:
     """Every model x runtime x threads x batch (+ classical baselines, + ISA rows); one dict per row."""
     from prgflow.estimators.deploy_model import load_model
-    from prgflow.deploy.runtimes import RUNTIMES, RuntimeConfig
+    from prgflow.deploy.runtimes import RUNTIMES
+    from prgflow.deploy.runner import RuntimeConfig
     from prgflow.models import count_flops
 
     machine = cfg.machine or machine_name()
@@ -321,7 +322,8 @@ def _isa_worker(job: dict) -> list[dict]:
     import torch
 
     from prgflow.estimators.deploy_model import load_model
-    from prgflow.deploy.runtimes import RUNTIMES, RuntimeConfig
+    from prgflow.deploy.runtimes import RUNTIMES
+    from prgflow.deploy.runner import RuntimeConfig
 
     torch.set_num_threads(1)
     out = []

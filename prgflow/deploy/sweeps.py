@@ -62,7 +62,8 @@ def run_sweeps(runtimes: tuple[str, ...], threads: tuple[int, ...], warmup: int 
                round_s: float = 0.15, workdir: str = "") -> list[dict]:
     """FPS (batch 1) of every sweep point on each runtime and thread count."""
     from prgflow.deploy.loading import LoadedModel, randomize_zero_layers
-    from prgflow.deploy.runtimes import RUNTIMES, RuntimeConfig
+    from prgflow.deploy.runtimes import RUNTIMES
+    from prgflow.deploy.runner import RuntimeConfig
     from prgflow.deploy.speed import benchmark_inputs, machine_name, resolve_threads, time_call
     from prgflow.models import count_flops, count_params
 

@@ -105,11 +105,11 @@ def quantize_tflite_int8(fp32_path: str, out_path: str, batches: list[np.ndarray
 
 
 def tflite_runner(name: str, path: str, threads: int):
-    """A :class:`~prgflow.deploy.runtimes.Runner` over the LiteRT interpreter (loops over its static batch)."""
+    """A :class:`~prgflow.deploy.runner.Runner` over the LiteRT interpreter (loops over its static batch)."""
     _require()
     from ai_edge_litert.interpreter import Interpreter
 
-    from prgflow.deploy.runtimes import Runner, in_static_batches
+    from prgflow.deploy.runner import Runner, in_static_batches
 
     try:
         interp = Interpreter(path, num_threads=threads)

@@ -43,7 +43,8 @@ class NetworkEstimator:
 
 def _card(name: str, spec, trained: bool, what: str) -> EstimatorCard:
     return EstimatorCard(name, "network", f"{what}: {spec.display}, PyTorch", parts=(spec.name,),
-                         resolution=spec.resolution, grey=spec.in_channels == 1, trained=trained, blank="finite")
+                         resolution=spec.resolution, grey=spec.in_channels == 1, trained=trained, blank="finite",
+                         requires=("torch",))
 
 
 def pretrained_network(name_or_path: str, device=None) -> NetworkEstimator:

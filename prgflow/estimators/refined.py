@@ -78,3 +78,13 @@ def refined_card(name: str, inner: EstimatorCard, config) -> EstimatorCard:
     return EstimatorCard(name, "refined", what, parts=(*inner.parts, "lucas-kanade"), resolution=128, grey=False,
                          trained=inner.trained, blank=inner.blank, requires=inner.requires)
 
+
+def confidence_of_estimate(h: np.ndarray, p1: np.ndarray, p2: np.ndarray) -> np.ndarray:
+    """The calibrated confidence ``[N]`` of any estimator's ``h`` ``[N, 3]`` on patches ``p1, p2`` (as
+    :func:`~prgflow.estimators.patches.as_patch_batch`): the refined estimator's score
+    (:func:`prgflow.refinement.hybrid.estimate_confidence`); 0 for NaN rows."""
+    from prgflow.refinement.hybrid import estimate_confidence
+
+    a, b = flat_pair(p1, p2)
+    u1, u2 = (np.round(x * 255.0).astype(np.uint8) for x in (a, b))
+    return estimate_confidence(h, u1, u2, grey=(grey_uint8(a), grey_uint8(b)))

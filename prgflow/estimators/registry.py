@@ -16,7 +16,8 @@ tag)::
                               Lucas-Kanade (prgflow.refinement), kind "refined"
     NET@RUNTIME               network NET (shipped, path or arch:) exported and run under RUNTIME
                               (prgflow.deploy.runtimes: torch, ort-fp32, ort-int8, openvino-fp32, ...),
-                              kind "runtime"
+                              kind "runtime"; a shipped model that ships its ONNX graph runs as
+                              NET@ort-fp32 from that graph (prgflow.shipped: no PyTorch, no export)
 
 A plain name is never an architecture: ``resnet4-t2s2-large`` is the shipped
 model, ``arch:resnet4-t2s2-large`` the untrained network of that shape.  Old
@@ -44,6 +45,10 @@ from prgflow.errors import RegistryError
 from prgflow.estimators.protocol import KINDS
 
 REFINE_SUFFIX = "+lk"  # as prgflow.refinement.hybrid.REFINE_SUFFIX
+# The default estimator of prgflow fly / estimate / odometry / stream: the shipped ResNet4 large network, run from
+# its shipped ONNX graph under ONNX Runtime (no PyTorch needed: prgflow.shipped), refined by Lucas-Kanade with the
+# global ZNCC search (prgflow.refinement). "resnet4-t2s2-large" alone is the PyTorch network.
+DEFAULT_ESTIMATOR = "resnet4-t2s2-large@ort-fp32+lk"
 RUNTIME_SEP = "@"
 ARCH_PREFIX = "arch:"
 FIXED = ("px4flow", "oracle")  # besides the classical baselines
@@ -70,7 +75,7 @@ def create_estimator(
     :func:`prgflow.estimator.resolve_device`); ``seed`` of the random weights
     of ``arch:`` names; ``refine_config`` the
     :class:`~prgflow.refinement.HybridConfig` of ``+lk``; ``runtime_config``
-    the :class:`~prgflow.deploy.runtimes.RuntimeConfig` of ``@RUNTIME``.
+    the :class:`~prgflow.deploy.runner.RuntimeConfig` of ``@RUNTIME``.
     """
     if not isinstance(name, str) or not name.strip():
         raise RegistryError(f"an estimator name must be a non-empty string, got {name!r}; see list_estimators()")
@@ -80,12 +85,12 @@ def create_estimator(
 
 
 def _build(name: str, opts: dict):
-    from prgflow.estimators import classical
+    from prgflow.estimators.classical import baseline_estimator, px4flow_estimator
 
     if name in _baseline_names():
-        return classical.baseline_estimator(name)
+        return baseline_estimator(name)
     if name == "px4flow":
-        return classical.px4flow_estimator()
+        return px4flow_estimator()
     if name == "oracle":
         from prgflow.estimators.oracle import OracleEstimator
 
@@ -124,6 +129,12 @@ def _runtime(name: str, net_name: str, runtime: str, opts: dict):
     if net_name in _baseline_names() or net_name in FIXED:
         raise RegistryError(f"{name!r}: {net_name!r} is not a network; only networks (a shipped name, a path or "
                             f"{ARCH_PREFIX}ARCHITECTURE) run under a runtime")
+    from prgflow.shipped import GRAPH_RUNTIME, is_shipped, shipped_graph
+
+    if runtime == GRAPH_RUNTIME and is_shipped(net_name) and shipped_graph(net_name) is not None:
+        from prgflow.estimators.runtime import shipped_graph_estimator
+
+        return shipped_graph_estimator(name, net_name, opts["runtime_config"])
     net = _network(net_name, opts)
     return runtime_estimator(name, net, runtime, opts["runtime_config"])
 
@@ -178,9 +189,9 @@ def _baseline_names() -> list[str]:
 
 
 def _shipped_names() -> list[str]:
-    from prgflow.estimator import Estimator
+    from prgflow.shipped import list_shipped
 
-    return [m["name"] for m in Estimator.list_pretrained()]
+    return [m["name"] for m in list_shipped()]
 
 
 def is_architecture_name(name: str) -> bool:
@@ -215,10 +226,16 @@ def prerequisites(name: str) -> tuple[tuple[str, ...], tuple[str, ...]]:
     (``("log",)`` for the oracle) and the optional packages it needs (a runtime's); as its card says."""
     from prgflow.estimators.runtime import runtime_packages
 
+    from prgflow.shipped import GRAPH_FILE, GRAPH_RUNTIME, is_shipped, shipped_dir
+
     needs = ("log",) if name == "oracle" else ()
     inner = name[: -len(REFINE_SUFFIX)] if name.endswith(REFINE_SUFFIX) else name
-    _net, sep, runtime = inner.rpartition(RUNTIME_SEP)
-    return needs, (runtime_packages(runtime) if sep else ())
+    net, sep, runtime = inner.rpartition(RUNTIME_SEP)
+    if not sep:
+        return needs, (("torch",) if kind_of(inner) == "network" else ())
+    if runtime == GRAPH_RUNTIME and is_shipped(net) and os.path.isfile(os.path.join(shipped_dir(net), GRAPH_FILE)):
+        return needs, ("onnxruntime",)
+    return needs, runtime_packages(runtime)
 
 
 def kind_of(name: str) -> str:

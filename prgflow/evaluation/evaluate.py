@@ -5,7 +5,7 @@
 
 Behind ``prgflow eval``, ``bench classical`` (:mod:`prgflow.evaluation.classical`), ``bench robustness``
 (:func:`predict`, through :mod:`prgflow.evaluation.robustness`), the runtime accuracy checks of
-``export`` and ``bench accuracy`` (:mod:`prgflow.deploy.runtime_accuracy`), ``experiments``, ``publish``
+``export`` and ``bench accuracy`` (:mod:`prgflow.evaluation.runtime_accuracy`), ``experiments``, ``publish``
 and training's validation.  Errors are :func:`prgflow.metrics.summarize` of the predictions (NaN rows =
 no estimate = failure).
 
@@ -30,6 +30,7 @@ OpenCV and PyTorch to one thread, as the paper's single-threaded timings; the wh
 
 from __future__ import annotations
 
+import sys
 import time
 from contextlib import nullcontext
 from dataclasses import asdict, dataclass, fields
@@ -171,22 +172,25 @@ ONE_PAIR_KINDS = ("classical",)
 
 
 class SingleThreaded:
-    """Hold OpenCV and PyTorch to one thread, restoring the previous settings."""
+    """Hold OpenCV and PyTorch (where an estimator loaded it; it is never imported here) to one thread,
+    restoring the previous settings."""
 
     def __enter__(self) -> None:
         import cv2
-        import torch
 
-        self._cv, self._torch = cv2.getNumThreads(), torch.get_num_threads()
+        self._torch_module = sys.modules.get("torch")
+        self._cv = cv2.getNumThreads()
         cv2.setNumThreads(1)
-        torch.set_num_threads(1)
+        if self._torch_module is not None:
+            self._torch = self._torch_module.get_num_threads()
+            self._torch_module.set_num_threads(1)
 
     def __exit__(self, *exc: object) -> None:
         import cv2
-        import torch
 
         cv2.setNumThreads(self._cv)
-        torch.set_num_threads(self._torch)
+        if self._torch_module is not None:
+            self._torch_module.set_num_threads(self._torch)
 
 
 # ---------------------------------------------------------------- the loop

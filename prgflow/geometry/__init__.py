@@ -1,4 +1,8 @@
-"""Warp geometry: families, normalised/pixel coordinates, differentiable warp. Pure, no I/O."""
+"""Warp geometry: families, normalised/pixel coordinates, differentiable warp. Pure, no I/O.
+
+Families and coordinates work on NumPy arrays without importing torch;
+``warp_image`` (torch's ``grid_sample``) loads torch when it is first asked for.
+"""
 
 from prgflow.geometry.coords import (
     apply_homogeneous,
@@ -7,7 +11,6 @@ from prgflow.geometry.coords import (
     warp_normalised_to_pixel,
     warp_pixel_to_normalised,
 )
-from prgflow.geometry.image_warp import warp_image
 from prgflow.geometry.warps import WARPS, WarpFamily, compose_matrices, get_warp, normalise_matrix, rescale_normalised
 
 __all__ = [
@@ -24,3 +27,11 @@ __all__ = [
     "warp_normalised_to_pixel",
     "warp_pixel_to_normalised",
 ]
+
+
+def __getattr__(name: str):
+    if name == "warp_image":  # lazy: importing prgflow.geometry must not load torch
+        from prgflow.geometry.image_warp import warp_image
+
+        return warp_image
+    raise AttributeError(f"module 'prgflow.geometry' has no attribute {name!r}")

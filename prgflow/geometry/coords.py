@@ -15,54 +15,52 @@ Convention:
 
 from __future__ import annotations
 
-import torch
-
-from prgflow.geometry.warps import Array, _as_torch, _back
+from prgflow.geometry.warps import Array, _ops, as_array, is_tensor
 
 
-def pixel_from_normalised_matrix(width: int, height: int, dtype: torch.dtype = torch.float64) -> torch.Tensor:
-    """3x3 ``T`` with ``[x, y, 1] = T @ [u, v, 1]`` for a ``width x height`` image."""
-    return torch.tensor(
-        [[width / 2, 0, width / 2 - 0.5], [0, height / 2, height / 2 - 0.5], [0, 0, 1]], dtype=dtype
-    )
+def pixel_from_normalised_matrix(width: int, height: int, like: Array | None = None) -> Array:
+    """3x3 ``T`` with ``[x, y, 1] = T @ [u, v, 1]`` for a ``width x height`` image (float64 NumPy, or as ``like``)."""
+    ref = as_array(0.0) if like is None else like
+    return _ops(ref).const([[width / 2, 0, width / 2 - 0.5], [0, height / 2, height / 2 - 0.5], [0, 0, 1]], ref)
 
 
 def normalised_to_pixel(points: Array, width: int, height: int) -> Array:
     """``[..., 2]`` normalised ``(u, v)`` -> pixel ``(x, y)``."""
-    p, was_np = _as_torch(points)
-    out = torch.stack([(p[..., 0] + 1) * width / 2 - 0.5, (p[..., 1] + 1) * height / 2 - 0.5], dim=-1)
-    return _back(out, was_np)
+    p = as_array(points)
+    return _ops(p).stack([(p[..., 0] + 1) * width / 2 - 0.5, (p[..., 1] + 1) * height / 2 - 0.5])
 
 
 def pixel_to_normalised(points: Array, width: int, height: int) -> Array:
     """``[..., 2]`` pixel ``(x, y)`` -> normalised ``(u, v)``."""
-    p, was_np = _as_torch(points)
-    out = torch.stack([(2 * p[..., 0] + 1) / width - 1, (2 * p[..., 1] + 1) / height - 1], dim=-1)
-    return _back(out, was_np)
+    p = as_array(points)
+    return _ops(p).stack([(2 * p[..., 0] + 1) / width - 1, (2 * p[..., 1] + 1) / height - 1])
 
 
 def warp_normalised_to_pixel(mat: Array, width: int, height: int) -> Array:
     """A normalised-coordinate warp as a pixel-coordinate one: ``T H T^-1``."""
-    m, was_np = _as_torch(mat)
-    t = pixel_from_normalised_matrix(width, height, dtype=m.dtype).to(m.device)
-    return _back(t @ m @ torch.linalg.inv(t), was_np)
+    m = as_array(mat)
+    t = pixel_from_normalised_matrix(width, height, like=m)
+    return t @ m @ _ops(m).inv(t)
 
 
 def warp_pixel_to_normalised(mat: Array, width: int, height: int) -> Array:
     """A pixel-coordinate warp as a normalised one: ``T^-1 H T``."""
-    m, was_np = _as_torch(mat)
-    t = pixel_from_normalised_matrix(width, height, dtype=m.dtype).to(m.device)
-    return _back(torch.linalg.inv(t) @ m @ t, was_np)
+    m = as_array(mat)
+    t = pixel_from_normalised_matrix(width, height, like=m)
+    return _ops(m).inv(t) @ m @ t
 
 
 def apply_homogeneous(mat: Array, points: Array) -> Array:
     """Apply ``[..., 3, 3]`` warps to ``[..., N, 2]`` points (with division)."""
-    m, was_np = _as_torch(mat)
-    p, _ = _as_torch(points)
-    p = p.to(m.dtype)
-    ph = torch.cat([p, torch.ones_like(p[..., :1])], dim=-1)
-    q = ph @ m.transpose(-1, -2)
-    return _back(q[..., :2] / q[..., 2:3], was_np)
+    m = as_array(mat)
+    p = as_array(points)
+    if is_tensor(m):  # the points follow the warps' kind, dtype and device
+        p = p.to(m.dtype) if is_tensor(p) else _ops(m).const(p.tolist(), m)
+    else:
+        p = (p.detach().cpu().numpy() if is_tensor(p) else p).astype(m.dtype)
+    ph = _ops(m).cat([p, 0 * p[..., :1] + 1])
+    q = ph @ m.swapaxes(-1, -2)
+    return q[..., :2] / q[..., 2:3]
 
 
 __all__ = [

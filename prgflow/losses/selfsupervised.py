@@ -22,7 +22,8 @@ from torch import nn
 
 from prgflow.data.pairs import PATCH_RATIO
 from prgflow.errors import InputError
-from prgflow.geometry import get_warp, rescale_normalised, warp_image
+from prgflow.geometry import get_warp, rescale_normalised
+from prgflow.geometry.image_warp import warp_image
 from prgflow.losses.photometric import gaussian_kernel1d, separable_filter
 from prgflow.losses.shorthand import PhotometricLoss, parse_loss
 from prgflow.losses.supervised import resolve_block_weights

@@ -15,7 +15,8 @@ from safetensors import SafetensorError
 from safetensors.torch import load_file, save_file
 
 from prgflow.errors import CheckpointError
-from prgflow.io_utils import atomic_path
+from prgflow.io_utils import atomic_path, read_json_mapping  # noqa: F401 - read_json_mapping is this module's API too
+from prgflow.shipped import MODEL_KEYS
 
 
 def save_weights(model: torch.nn.Module, path: str, metadata: dict | None = None) -> None:
@@ -57,24 +58,6 @@ def load_weights(model: torch.nn.Module, path: str) -> None:
     model.load_state_dict(state)
 
 
-def read_json_mapping(path: str, what: str, required: tuple[str, ...] = ()) -> dict:
-    """A JSON file that must hold an object with the ``required`` keys; :class:`CheckpointError` naming ``path``."""
-    try:
-        with open(path, encoding="utf-8") as f:
-            obj = json.load(f)
-    except FileNotFoundError:
-        raise CheckpointError(f"{what} not found: {path}") from None
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
-        raise CheckpointError(f"{what} {path} is unreadable or corrupt ({err}); restore it or re-train") from None
-    if not isinstance(obj, dict):
-        raise CheckpointError(f"{what} {path} holds a JSON {type(obj).__name__}, not an object; restore it or re-train")
-    missing = [k for k in required if k not in obj]
-    if missing:
-        raise CheckpointError(f"{what} {path} lacks {', '.join(repr(k) for k in missing)}; restore it or re-train")
-    return obj
-
-
-MODEL_KEYS = ("arch", "size", "warps")
 
 
 def read_model_config(path: str) -> dict:

@@ -20,10 +20,10 @@ from prgflow.flightlog import FlightLog
 from prgflow.odometry.derotate import PatchPair
 from prgflow.registry import Registry
 
-# the shipped ResNet4 large network, its estimates refined by Lucas-Kanade (prgflow.refinement):
-# the network alone drifts 2.5-11 % of the path length on the simulated flights, refined 0.15-0.7 %
-# (docs/results/fly_refined.md); pass "resnet4-t2s2-large" for the paper's network-only pipeline
-DEFAULT_ESTIMATOR = "resnet4-t2s2-large+lk"
+# the default (prgflow.estimators.registry): the shipped ResNet4 large network from its ONNX graph, refined by
+# Lucas-Kanade; the network alone drifts 2.5-11 % of the path length on the simulated flights, refined 0.14-0.53 %
+# (docs/results/fly_refined.md); pass "resnet4-t2s2-large" for the PyTorch network alone (the paper's pipeline)
+from prgflow.estimators.registry import DEFAULT_ESTIMATOR  # noqa: E402 - the constant of this module's API
 
 
 class FlowEstimator(Protocol):
@@ -71,16 +71,18 @@ def available_estimators() -> dict[str, list[str]]:
     return {"odometry": FLOW_ESTIMATORS.names(), "classical": _baseline_names(), "pretrained": _pretrained_names()}
 
 
-def build_flow_estimator(name: str, log: FlightLog | None = None) -> FlowEstimator:
+def build_flow_estimator(name: str, log: FlightLog | None = None, threads: int = 1) -> FlowEstimator:
     """The estimator called ``name`` (:func:`prgflow.estimators.create_estimator`); the error lists the names.
 
     The wrapped implementation runs as before: classical methods one pair per
     call, networks and ``NAME+lk`` on the batch of pairs, the oracle on the
-    :class:`PatchPair` objects themselves (it needs ``log``).
+    :class:`PatchPair` objects themselves (it needs ``log``).  ``threads``: the intra-op threads of
+    an ONNX Runtime session (``NAME@RUNTIME``; PyTorch's are set process-wide by the caller).
     """
+    from prgflow.deploy.runner import RuntimeConfig
     from prgflow.estimators.registry import create_estimator
 
-    est = create_estimator(name, log=log)
+    est = create_estimator(name, log=log, runtime_config=RuntimeConfig(threads=threads))
     kind = est.card.kind
     if kind == "oracle":
         return est.inner  # GroundTruthOracle: estimate_pairs on PatchPairs

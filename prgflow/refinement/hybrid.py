@@ -180,6 +180,25 @@ def alignment_patches(p1: np.ndarray, p2: np.ndarray, channel: str,
     return _value_batch(p1, g1), _value_batch(p2, g2)
 
 
+def estimate_confidence(h: np.ndarray, p1: np.ndarray, p2: np.ndarray, config: "HybridConfig | None" = None,
+                        grey: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
+    """The calibrated confidence ``[N]`` of any estimates ``h`` ``[N, 3]`` of the pairs ``p1, p2`` (uint8 patches).
+
+    The same score as the refined estimator's (:mod:`prgflow.refinement.confidence`): the ZNCC of the
+    patches aligned by ``h``, on ``config``'s alignment channel, mapped to ``P(good)`` and multiplied by
+    the pair's certifiability; exactly 0 where ``h`` is no estimate (a NaN row).
+    """
+    from prgflow.refinement.confidence import certifiability_batch, confidence_from_zncc, load_calibration
+    from prgflow.refinement.lucas_kanade import alignment_score
+
+    cfg = config or HybridConfig()
+    h = np.asarray(h, dtype=np.float64).reshape(-1, 3)
+    v1, v2 = alignment_patches(p1, p2, cfg.align_channel, grey)
+    zncc = np.array([alignment_score(x, y, hk)[0] if np.isfinite(hk).all() else np.nan for x, y, hk in zip(v1, v2, h)])
+    cal = load_calibration()
+    return confidence_from_zncc(zncc, cal, certifiability_batch(v1, v2, np.nan_to_num(h), cal))
+
+
 def _value_batch(p: np.ndarray, grey: np.ndarray) -> np.ndarray:
     """``max(R, G, B)`` as uint8 for RGB patches (validated as their grey version was), else the grey patches."""
     p = np.asarray(p)

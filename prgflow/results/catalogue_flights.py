@@ -8,12 +8,13 @@ Quick variants fly one second of each flight (the circle only, where the plots a
 
 from __future__ import annotations
 
+from prgflow.estimators.registry import DEFAULT_ESTIMATOR
 from prgflow.results.entry import Copy, Entry, prgflow, results
 from prgflow.results.registry import register
 
 R = "{out}/docs/results"
 QUICK = "--duration 1"
-SHIPPED_REFINED = "resnet4-t2s2-large+lk"
+SHIPPED_REFINED = DEFAULT_ESTIMATOR  # the default of prgflow fly: the shipped graph of resnet4-t2s2-large, refined
 
 
 def plot(trajectory: str, estimator: str, noise: bool, name: str) -> Copy:

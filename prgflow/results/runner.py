@@ -69,8 +69,10 @@ def child_env() -> dict[str, str]:
 
 
 def preflight(entry: Entry, cfg: RunConfig) -> str:
-    """Why ``entry`` cannot run here ('' if it can): a missing optional package or shipped model."""
-    absent = [m for m in entry.extras if not optional.available(m)]
+    """Why ``entry`` cannot run here ('' if it can): a missing optional package or shipped model.
+
+    Every entry counts PyTorch among its packages: the results compare, train or export the PyTorch networks."""
+    absent = [m for m in dict.fromkeys(("torch", *entry.extras)) if not optional.available(m)]
     if absent:
         return f"needs the optional package(s) {', '.join(absent)}: {optional.install_hint(optional.extra_of(absent[0]))}"
     gone = [n for n in entry.weights if not os.path.isfile(weights_file(cfg.root, n))]

@@ -275,7 +275,7 @@ CASES = [
     *([] if _cuda else [Case("est-device-cuda-cpu-build", "estimate", (*E, "--device", "cuda"), TEX, match=r"'cuda' is not available")]),
     *([] if _mps else [Case("est-device-mps", "estimate", (*E, "--device", "mps"), TEX, match=r"'mps' is not available")]),
     Case("est-device-cpu-ok", "estimate", (*E, *MJ, "--device", "CPU"), with_model(TEX), expect="ok", check=expect_json()),
-    Case("est-unknown-model", "estimate", (*E, "--model", "resnet9-nope"), TEX, match=r"no pretrained model or path 'resnet9-nope'"),
+    Case("est-unknown-model", "estimate", (*E, "--model", "resnet9-nope"), TEX, match=r"unknown estimator 'resnet9-nope'; known: .*shipped networks: resnet4-t2s2-large"),
     Case("est-model-config-list", "estimate", (*E, *M), with_model(TEX, config=["arch", "vanilla"]), match=r"config\.json holds a JSON list"),
     Case("est-model-config-no-arch", "estimate", (*E, *M), with_model(TEX, config={"size": "small", "warps": "Tx1,Sx1"}), match=r"lacks 'arch'"),
     Case("est-model-last-no-weights", "estimate", (*E, *M), with_model(TEX, last={"step": 3}), match=r"last\.json lacks 'weights'"),

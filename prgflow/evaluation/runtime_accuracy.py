@@ -54,6 +54,18 @@ ACCURACY_COLUMNS = (
 )
 
 
+def accuracy_change(fp32, int8, in_channels: int, n: int = 1000, sets: tuple[str, ...] | None = None) -> list[dict]:
+    """Median errors (paper px) of two runners on the frozen sets, and the int8 - fp32 change."""
+    rows = runtime_accuracy({"fp32": fp32, "int8": int8}, in_channels, n, sets)
+    out = []
+    for ref, q in zip(rows[0::2], rows[1::2]):  # per set: the fp32 row, then the int8 row
+        out.append(dict(set=ref["set"], n=n, fp32_e_scale=ref["e_scale"], fp32_e_trans=ref["e_trans"],
+                        int8_e_scale=q["e_scale"], int8_e_trans=q["e_trans"],
+                        delta_e_scale=q["delta_e_scale"], delta_e_trans=q["delta_e_trans"]))
+    return out
+
+
+
 def runtime_accuracy_markdown(rows: list[dict], model: str, machine: str, command: str) -> str:
     ref = rows[0]["runtime"] if rows else "-"
     lines = [f"### Accuracy by runtime: {model}", "",
