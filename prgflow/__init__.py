@@ -9,13 +9,21 @@ The package reads like the paper: ``geometry`` (warps), ``data`` (pairs),
 from prgflow.errors import PRGFlowError
 
 __version__ = "0.1.0"
-__all__ = ["Estimator", "PRGFlowError", "__version__"]
+__all__ = ["Estimator", "PRGFlowError", "__version__", "create_estimator", "list_estimators"]
 
 
 def __getattr__(name: str):
     # lazy, so that `import prgflow.geometry` does not pull in torch models
-    if name == "Estimator":
+    if name == "Estimator":  # the PyTorch network API: the torch extra
+        from prgflow.optional import require
+
+        require("torch", "prgflow.Estimator (the PyTorch network API; without PyTorch, "
+                "create_estimator('resnet4-t2s2-large@ort-fp32') runs the shipped graph)")
         from prgflow.estimator import Estimator
 
         return Estimator
-    raise AttributeError(name)
+    if name in ("create_estimator", "list_estimators"):  # every estimator by name; the default needs no torch
+        from prgflow.estimators import registry
+
+        return getattr(registry, name)
+    raise AttributeError(f"module 'prgflow' has no attribute {name!r}")

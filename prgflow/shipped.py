@@ -7,13 +7,15 @@ package; nothing is downloaded)::
     config.json         the training config: arch, size, warps, resolution, grey, gamma, ...
     eval.json           its numbers on the frozen sets (``prgflow eval``)
     model.onnx          optional: the lean fp32 ONNX graph of those weights (prgflow.deploy.lean_graph),
-    graph.json          with its provenance: the sha256 of the weights it was exported from, the
-                        exporter, opset and parity (written by ``prgflow export NAME --ship``)
+    graph.json          with its provenance: the sha256 of the weights it was exported from and its
+                        own, the exporter, opset, parity and frozen-set medians (written by
+                        ``prgflow export NAME --ship``)
 
 A shipped graph lets the network run under ONNX Runtime without PyTorch (the
 base install: ``NAME@ort-fp32``, the default estimator of ``prgflow fly``).
-It is used only while its recorded sha256 is the weights' own; a graph
-exported from other weights is refused with the command that re-exports it.
+It is used only while the recorded sha256 are the weights' and the graph's
+own; a graph exported from other weights, or damaged, is refused with the
+command that re-exports it.
 
 JSON and file reads only: no torch, no ONNX.
 """
@@ -96,10 +98,14 @@ def shipped_graph(name: str) -> tuple[str, dict] | None:
     path = os.path.join(d, GRAPH_FILE)
     if not os.path.isfile(path):
         return None
-    info = read_json_mapping(os.path.join(d, GRAPH_INFO_FILE), "shipped graph provenance", ("weights_sha256",))
+    info = read_json_mapping(os.path.join(d, GRAPH_INFO_FILE), "shipped graph provenance",
+                             ("weights_sha256", "graph_sha256"))
     if info["weights_sha256"] != sha256_file(os.path.join(d, WEIGHTS_FILE)):
         raise CheckpointError(f"{path} was exported from other weights than {os.path.join(d, WEIGHTS_FILE)}; "
                               f"re-export it: {ship_command(name)}")
+    if info["graph_sha256"] != sha256_file(path):
+        raise CheckpointError(f"{path} is damaged or was changed after its export (its sha256 is not the one "
+                              f"{GRAPH_INFO_FILE} records); restore it from the package or re-export it: {ship_command(name)}")
     return path, info
 
 

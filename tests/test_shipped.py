@@ -28,6 +28,7 @@ def test_a_shipped_graph_is_the_export_of_the_weights_beside_it(name):
     path, info = shipped.shipped_graph(name)
     assert path == os.path.join(d, "model.onnx")
     assert info["weights_sha256"] == sha256_file(os.path.join(d, "model.safetensors"))
+    assert info["graph_sha256"] == sha256_file(path)
     assert info["parity_max_abs"] < 1e-3
     # its frozen-set medians were measured on the pairs of eval.json: the PyTorch column is eval.json's (up to the float
     # rounding of another batch size: at most 0.002 px, on the gamma2-DA median)
@@ -54,11 +55,17 @@ def test_the_shipped_graph_gives_the_pytorch_network_s_estimates(name):
 
 def test_a_graph_exported_from_other_weights_is_refused_with_the_command(tmp_path, monkeypatch):
     name = "vanilla4-t2s2-small-half"
-    shutil.copytree(shipped.shipped_dir(name), tmp_path / name)
+    original = shipped.shipped_dir(name)
+    shutil.copytree(original, tmp_path / name)
     with open(tmp_path / name / "model.safetensors", "ab") as f:
         f.write(b"\0")  # other weights than the graph's
     monkeypatch.setattr(shipped, "PRETRAINED_DIR", str(tmp_path))
     with pytest.raises(CheckpointError, match=r"other weights.*prgflow export vanilla4-t2s2-small-half --format onnx --ship"):
+        shipped.shipped_graph(name)
+    shutil.copy(os.path.join(original, "model.safetensors"), tmp_path / name)
+    with open(tmp_path / name / "model.onnx", "r+b") as f:
+        f.truncate(1000)  # a damaged graph
+    with pytest.raises(CheckpointError, match=r"model\.onnx is damaged or was changed.*re-export it"):
         shipped.shipped_graph(name)
     os.unlink(tmp_path / name / "graph.json")  # a graph without its provenance is not used either
     with pytest.raises(CheckpointError, match="provenance not found"):

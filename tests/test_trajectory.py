@@ -102,3 +102,15 @@ def test_tum_round_trip_and_euroc(tmp_path):
     assert gt.t[0] == pytest.approx(1.0) and gt.pos[0].tolist() == [1, 2, 3]
     with pytest.raises(DataError, match="does not exist"):
         read_tum(str(tmp_path / "missing.txt"))
+
+
+def test_the_share_of_a_hover_s_path_is_nan_not_a_huge_percentage():
+    from prgflow.trajectory.errors import trajectory_errors
+
+    gt = np.zeros((50, 3)) + np.linspace(0, 1e-15, 50)[:, None]  # a hover: rounding-level motion
+    est = gt + np.array([0.01, 0.0, 0.0])
+    e, _ = trajectory_errors(est, gt, "none")
+    assert np.isnan(e.rmse_pct_of_length) and e.rmse_m == pytest.approx(0.01, abs=1e-9)
+    moving = np.stack([np.linspace(0, 2, 50), np.zeros(50), np.zeros(50)], axis=1)  # 2 m
+    e, _ = trajectory_errors(moving + [0.01, 0, 0], moving, "none")
+    assert e.rmse_pct_of_length == pytest.approx(0.5)

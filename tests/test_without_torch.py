@@ -79,3 +79,14 @@ def test_the_default_estimator_and_the_geometry_import_no_torch(tmp_path):
     assert res.returncode == 0, res.stderr
     assert res.stdout.split()[0] == "refined" and "ort-fp32" in res.stdout
     assert res.stdout.split()[-1] == "1.1"
+
+
+def test_the_pytorch_api_without_torch_names_the_extra_and_the_graph(tmp_path):
+    code = ("import prgflow\n"
+            "try:\n    prgflow.Estimator\nexcept prgflow.PRGFlowError as err:\n    print('refused:', err)\n"
+            "print(prgflow.create_estimator('vanilla4-t2s2-small-half@ort-fp32').card.kind)")
+    res = _run_without_torch(code, tmp_path)
+    assert res.returncode == 0, res.stderr
+    refused, kind = res.stdout.strip().splitlines()
+    assert "prgflow[torch]" in refused and "create_estimator('resnet4-t2s2-large@ort-fp32')" in refused
+    assert kind == "runtime"

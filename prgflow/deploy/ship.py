@@ -48,6 +48,7 @@ def ship_graph(name: str, n: int = 1000, progress: bool = True) -> dict:
         report = export_onnx(model.module, tmp, model.in_channels, cfg)
         info = {
             "weights_sha256": sha256_file(os.path.join(folder, WEIGHTS_FILE)),
+            "graph_sha256": sha256_file(tmp),
             "runtime": GRAPH_RUNTIME, "graph": "lean" if cfg.lean else "deploy", "warp": cfg.warp,
             "exporter": cfg.exporter, "opset": report.opset, "dynamic_batch": True,
             "parity_max_abs": report.parity_max_abs, "nodes": sum(report.op_types.values()),

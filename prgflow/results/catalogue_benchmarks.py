@@ -6,10 +6,12 @@ where it differs, ``note`` says how and why.
 
 from __future__ import annotations
 
+from prgflow.estimators.registry import DEFAULT_ESTIMATOR
 from prgflow.results.entry import Command, Entry, PythonCall, prgflow, results
 from prgflow.results.registry import register
 
 R = "{out}/docs/results"
+ROBUST = DEFAULT_ESTIMATOR  # the robustness claim is the default estimator's (the shipped graph, refined)
 PAPER_TABLES = ("DiffWarping", "DiffInputs", "DiffLossFunc", "DiffCompression", "DiffArchLarge", "DiffArchSmall", "TradMethods")
 EXPERIMENTS = ("experiments all --budget-steps {steps} --batch-size {batch} --lr 0.0005 --schedule cosine --eval-pairs {pairs} "
                "--source embedded:train+procedural --threads 1 --runs-dir {runs} --out {out}/docs/results")
@@ -71,16 +73,16 @@ register(
                 "and the Lucas-Kanade basin, 200 pairs a set",
         outputs=results("robustness/robustness.json", "robustness/robustness.md",
                         "robustness/sweep.json", "robustness/sweep.md", "robustness/sweep.png"),
-        steps=(prgflow(f"bench robustness --n 1000 --estimators resnet4-t2s2-large resnet4-t2s2-large+lk "
+        steps=(prgflow(f"bench robustness --n 1000 --estimators resnet4-t2s2-large {ROBUST} "
                        f"--camera-noise --fresh --json {R}/robustness/robustness.json "
                        f"--md {R}/robustness/robustness.md"),
-               prgflow(f"bench robustness --n 200 --estimators resnet4-t2s2-large resnet4-t2s2-large+lk --severity 0,0.5,1,1.5 "
+               prgflow(f"bench robustness --n 200 --estimators resnet4-t2s2-large {ROBUST} --severity 0,0.5,1,1.5 "
                        f"--camera-noise --measure-basin --fresh --json {R}/robustness/sweep.json "
                        f"--md {R}/robustness/sweep.md --plot {R}/robustness/sweep.png")),
-        quick=(prgflow(f"bench robustness --n 2 --estimators resnet4-t2s2-large resnet4-t2s2-large+lk "
+        quick=(prgflow(f"bench robustness --n 2 --estimators resnet4-t2s2-large {ROBUST} "
                        f"--camera-noise --fresh --json {R}/robustness/robustness.json "
                        f"--md {R}/robustness/robustness.md"),
-               prgflow(f"bench robustness --n 2 --estimators resnet4-t2s2-large resnet4-t2s2-large+lk --severity 0,1 "
+               prgflow(f"bench robustness --n 2 --estimators resnet4-t2s2-large {ROBUST} --severity 0,1 "
                        f"--camera-noise --measure-basin --fresh --json {R}/robustness/sweep.json "
                        f"--md {R}/robustness/sweep.md --plot {R}/robustness/sweep.png")),
         weights=("resnet4-t2s2-large",), extras=("matplotlib",), minutes=50,

@@ -67,6 +67,11 @@ def relative_drift(
     return float(np.median(np.concatenate(ratios)) * 100) if ratios else float("nan")
 
 
+# below this ground-truth path length (a hover, a one-second cut of a flight that starts hovering) the RMSE as a
+# share of the path says nothing: NaN, not the 1e14 % that a rounding-level length would give
+MIN_LENGTH_FOR_PERCENT_M = 0.01
+
+
 def trajectory_errors(est: np.ndarray, gt: np.ndarray, alignment: str = "posyaw") -> tuple[TrajectoryErrors, Alignment]:
     """Align ``est`` to ``gt`` and summarise the residuals (the paper's Table "TrajEval" columns and more)."""
     al = align(est, gt, alignment)
@@ -87,7 +92,7 @@ def trajectory_errors(est: np.ndarray, gt: np.ndarray, alignment: str = "posyaw"
             err_y_m=float(mae[1]),
             err_z_m=float(mae[2]),
             max_m=float(np.linalg.norm(r, axis=1).max()),
-            rmse_pct_of_length=100 * rmse / length if length > 0 else float("nan"),
+            rmse_pct_of_length=100 * rmse / length if length >= MIN_LENGTH_FOR_PERCENT_M else float("nan"),
             drift_pct=relative_drift(e, gt),
             alignment=alignment,
             scale=al.scale,
