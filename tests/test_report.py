@@ -102,7 +102,7 @@ def test_commands_are_those_the_result_files_record():
         return json.load(open(os.path.join(REPO, path), encoding="utf-8"))["command"]
 
     robustness = get_entry("robustness").commands()[0]
-    assert robustness.replace(" --fresh", "") == recorded("docs/results/robustness/robustness.json")
+    assert robustness.replace(" --fresh", "") == recorded("docs/results/robustness/robustness.json").replace(" --fresh", "")
     for model in ("vanilla4-t2s2-large-gamma2", "vanilla4-t2s2-small-half-gamma2"):
         ours = get_entry(f"accuracy-{model}").commands()[0].replace(" --workdir WORK/graphs", "")
         theirs = recorded(f"docs/results/accuracy_runtimes_{model}.json")

@@ -206,11 +206,3 @@ def write_json_result(path: str | None, obj: Any) -> None:
     stream = _json_stream.get() or sys.stdout
     stream.write(dumps_strict(obj, indent=2) + "\n")
     stream.flush()
-
-
-def set_torch_threads(threads: int) -> None:
-    """PyTorch's process-wide threads, where an estimator loaded PyTorch (a network without a shipped graph):
-    1 by default, as extra threads lose more to contention than they gain at batch 1.  Never imports torch."""
-    torch = sys.modules.get("torch")
-    if torch is not None:
-        torch.set_num_threads(max(1, threads))

@@ -37,14 +37,14 @@ from prgflow.autopilot.optical_flow_rad import (
     px4_flow_rotation,
     sensor_yaw_in_body_frd,
 )
-from prgflow.cli.fly import TRAJECTORIES
 from prgflow.cli.odometry import add_policy_arguments, policy_from_args
-from prgflow.cli.options import add_json_option, check_outputs, nonneg_int, positive_float, positive_int, set_torch_threads, write_json_result
+from prgflow.cli.options import add_json_option, check_outputs, nonneg_int, positive_float, positive_int, write_json_result
 from prgflow.errors import ConfigError, InputError
 from prgflow.flightlog import FlightLog
 from prgflow.io_utils import write_text_atomic
 from prgflow.odometry.derotate import PatchGeometry
 from prgflow.odometry.flow_estimators import DEFAULT_ESTIMATOR, FlowEstimator, build_flow_estimator
+from prgflow.odometry.fly import TRAJECTORIES, torch_threads
 from prgflow.odometry.pipeline import PipelineConfig, run_odometry
 
 
@@ -114,12 +114,12 @@ def run(args: argparse.Namespace) -> int:
     address = parse_address(args.mavlink)
     config = PipelineConfig(every=args.every, geometry=PatchGeometry(), policy=policy_from_args(args))
     estimator = build_flow_estimator(args.estimator, None, args.threads) if args.estimator != "oracle" else None
-    set_torch_threads(args.threads)
     log = _flight(args)
     estimator = estimator or build_flow_estimator(args.estimator, log, args.threads)
     conn = open_link(address, args.system_id, args.component_id)  # a refused TCP link fails before the long part
     try:
-        stats, flight = _odometry_and_stream(args, log, estimator, config, conn, address)
+        with torch_threads(args.threads):
+            stats, flight = _odometry_and_stream(args, log, estimator, config, conn, address)
     finally:
         conn.close()
     print(stats.summary())
