@@ -147,6 +147,22 @@ def cheap(name: str, text: str = "x", weights: tuple[str, ...] = ()) -> Entry:
                  steps=(writer(f"{name}.txt", text),), quick=(writer(f"{name}.txt", text + " quick"),), weights=weights)
 
 
+def test_a_header_added_above_an_edited_output_keeps_it_fresh_but_a_changed_table_does_not(tmp_path):
+    root = fake_repo(tmp_path)
+    entry = dataclasses.replace(cheap("t", text="| table |\n| 1 |\n"), edited=("docs/results/t.txt",))
+    out_file = os.path.join(root, "docs", "results", "t.txt")
+    open(out_file, "w").write("| table |\n| 1 |\n")
+    save_record(root, "t", make_record(entry, root, root, quick=False, seconds=1.0))
+    record = load_manifest(root)["t"]
+    open(out_file, "w").write("# A header\n\nby hand, above the table\n| table |\n| 1 |\n")
+    assert status(entry, record, root, root).fresh
+    open(out_file, "w").write("# A header\n| table |\n| 2 |\n")  # the generated text itself changed
+    assert not status(entry, record, root, root).fresh
+    plain = cheap("t", text="| table |\n| 1 |\n")  # not an edited output: any change is stale
+    open(out_file, "w").write("# A header\n| table |\n| 1 |\n")
+    assert not status(plain, record, root, root).fresh
+
+
 def test_status_names_what_changed_since_the_record(tmp_path):
     root = fake_repo(tmp_path)
     entry = cheap("a", weights=("m",))

@@ -4,7 +4,9 @@ One record per entry, written by ``prgflow report`` when the entry's steps have 
 
 - ``command``: the steps as typed (results under the repository root, scratch under ``WORK``);
 - ``weights``: sha256 of each shipped ``prgflow/pretrained/NAME/model.safetensors`` the steps read;
-- ``outputs``: sha256 of each file the steps wrote;
+- ``outputs``: sha256 of each file the steps wrote (for an output whose committed version puts a
+  hand-written header above what the steps wrote, ``Entry.edited``, the file stays fresh while it *ends*
+  with exactly the text of that sha256, from the start of a line, whatever header is added above it);
 - ``quick`` (a quick run's record), ``finished`` (UTC), ``seconds``, ``machine``, ``prgflow`` (version).
 
 An entry is *fresh* when its record's command is the registry's, every weight file and every output
@@ -15,6 +17,7 @@ still hashes to the recorded value.  Otherwise it is *stale* (with the reasons),
 from __future__ import annotations
 
 import datetime
+import hashlib
 import json
 import os
 import platform
@@ -90,6 +93,15 @@ def make_record(entry: Entry, out: str, root: str, quick: bool, seconds: float) 
     }
 
 
+def ends_with_recorded_text(path: str, digest: str) -> bool:
+    """Whether the file, from the start of one of its lines to its end, hashes to ``digest``: the text a run
+    wrote, still intact below a header added by hand."""
+    with open(path, "rb") as f:
+        data = f.read()
+    starts = [0] + [i + 1 for i, byte in enumerate(data) if byte == 0x0A]
+    return any(hashlib.sha256(data[s:]).hexdigest() == digest for s in starts)
+
+
 def save_record(out: str, name: str, record: dict) -> None:
     """Add or replace one entry's record (the file is re-read first and replaced atomically)."""
     records = dict(load_manifest(out))
@@ -123,6 +135,7 @@ def status(entry: Entry, record: Mapping | None, out: str, root: str, quick: boo
             reasons.append(f"{path} is missing")
         elif path not in recorded_outputs:
             reasons.append(f"{path} was not written by that run")
-        elif sha256_file(full) != recorded_outputs[path]:
+        elif sha256_file(full) != recorded_outputs[path] and not (
+                path in entry.edited and ends_with_recorded_text(full, recorded_outputs[path])):
             reasons.append(f"{path} changed since (edited by hand, or written by another command)")
     return Status("stale", tuple(reasons)) if reasons else Status("fresh")
