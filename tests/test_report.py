@@ -103,10 +103,14 @@ def test_commands_are_those_the_result_files_record():
 
     robustness = get_entry("robustness").commands()[0]
     assert robustness.replace(" --fresh", "") == recorded("docs/results/robustness/robustness.json").replace(" --fresh", "")
+    def without_workdir(command: str) -> list[str]:  # the scratch folder differs between runs
+        words = command.split()
+        return sorted(w for i, w in enumerate(words) if w != "--workdir" and (i == 0 or words[i - 1] != "--workdir"))
+
     for model in ("vanilla4-t2s2-large-gamma2", "vanilla4-t2s2-small-half-gamma2"):
-        ours = get_entry(f"accuracy-{model}").commands()[0].replace(" --workdir WORK/graphs", "")
+        ours = get_entry(f"accuracy-{model}").commands()[0]
         theirs = recorded(f"docs/results/accuracy_runtimes_{model}.json")
-        assert sorted(ours.split()) == sorted(theirs.split())
+        assert without_workdir(ours) == without_workdir(theirs)
     tables = get_entry("paper-tables").commands()[0]
     assert tables.replace("experiments all", "experiments AccCombined") == recorded("docs/results/AccCombined.json")
     header = open(os.path.join(REPO, "docs/results/DiffWarping.md"), encoding="utf-8").read()
