@@ -64,6 +64,26 @@ def test_deploy_graph_reproduces_the_network(warps, ic):
     assert torch.allclose(got, ref, atol=1e-5)
 
 
+def test_the_graph_s_patch_mean_is_the_mean_in_reductions_of_one_row(monkeypatch):
+    """Known truth: a mean of row means of equal rows is the mean; TFLite's int8 MEAN keeps 128 values, not 16,384."""
+    net = DeployNet(tiny(warps="Tx2,Sx2", ic=True))
+    parts = torch.rand(3, 2, 128 * 128) * torch.linspace(0.2, 1.0, 128 * 128)  # no two rows alike
+    got = net._patch_mean(parts)
+    assert got.shape == (3, 2, 1)
+    assert torch.allclose(got, parts.mean(dim=2, keepdim=True), atol=1e-6)
+    seen = []
+    original = torch.Tensor.mean
+
+    def spy(self, *args, **kwargs):
+        seen.append(self.shape[kwargs.get("dim", args[0] if args else -1)])
+        return original(self, *args, **kwargs)
+
+    monkeypatch.setattr(torch.Tensor, "mean", spy)
+    net._patch_mean(parts)
+    monkeypatch.undo()
+    assert seen == [128, 128]  # each reduction over one row of the patch, then over its rows
+
+
 def test_int8_calibrates_on_the_warp_range_the_model_was_trained_on():
     from prgflow.estimators.deploy_model import load_model
 

@@ -121,11 +121,22 @@ class DeployNet(nn.Module):
         c, r = self.c, self.resolution  # python ints: a traced ``inp.shape`` would put Shape nodes in the graph
         n = c * r * r
         parts = inp.reshape(-1, 2, n)
-        centred = parts - parts.mean(dim=2, keepdim=True)
-        std = torch.sqrt((centred * centred).mean(dim=2, keepdim=True) * (n / (n - 1)))  # unbiased, as torch.std
+        centred = parts - self._patch_mean(parts)
+        std = torch.sqrt(self._patch_mean(centred * centred) * (n / (n - 1)))  # unbiased, as torch.std
         # a multiply by the reciprocal, not a divide: TFLite's int8 DIV of the 128 px patch by its std
         # was off by more than the values themselves (docs/deployment.md); in float32 this is within an ulp or two of it
         return (centred * (1.0 / (std + 1e-3))).reshape(-1, 2 * c, r, r)
+
+    def _patch_mean(self, parts: torch.Tensor) -> torch.Tensor:
+        """The mean of each patch of ``parts`` ``[B, 2, n]`` as ``[B, 2, 1]``, in two reductions of ``r`` and ``c r`` values.
+
+        The same number as one mean over ``n = c r r`` values, but TFLite's int8 MEAN over the 16,384 values of a
+        128 px patch lost it (relative error 2.3 on a training pair; 0.06 over the 4,096 of a 64 px patch), which
+        moved the full-int8 ResNet4 large by 2 px; a mean of row means keeps every reduction at 128 values.
+        """
+        c, r = self.c, self.resolution
+        rows = parts.reshape(-1, 2 * c * r, r).mean(dim=2)  # [B, 2 c r]: every row's mean
+        return rows.reshape(-1, 2, c * r).mean(dim=2, keepdim=True)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         c = self.c
