@@ -46,6 +46,11 @@ def is_shipped(name: str) -> bool:
             and os.path.isfile(os.path.join(shipped_dir(name), WEIGHTS_FILE)))
 
 
+def ships_graph(name: str) -> bool:
+    """Whether shipped model ``name`` ships an ONNX graph (the file is there; :func:`shipped_graph` checks it)."""
+    return is_shipped(name) and os.path.isfile(os.path.join(shipped_dir(name), GRAPH_FILE))
+
+
 def read_eval(path: str) -> list:
     """A model's ``eval.json`` (a list of rows); missing -> ``[]``."""
     if not os.path.isfile(path):
@@ -77,7 +82,7 @@ def list_shipped() -> list[dict]:
                     "gamma": cfg.get("gamma"), "trained_steps": cfg.get("trained_steps"),
                     "warm_start_steps": cfg.get("warm_start_steps", 0),
                     "eval": read_eval(os.path.join(shipped_dir(name), EVAL_FILE)),
-                    "graph": os.path.isfile(os.path.join(shipped_dir(name), GRAPH_FILE))})
+                    "graph": ships_graph(name)})
     return out
 
 
@@ -110,4 +115,4 @@ def shipped_graph(name: str) -> tuple[str, dict] | None:
 
 
 __all__ = ["GRAPH_RUNTIME", "MODEL_KEYS", "PRETRAINED_DIR", "is_shipped", "list_shipped", "read_eval",
-           "ship_command", "shipped_config", "shipped_dir", "shipped_graph"]
+           "ship_command", "shipped_config", "shipped_dir", "shipped_graph", "ships_graph"]

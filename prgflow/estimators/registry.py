@@ -129,9 +129,9 @@ def _runtime(name: str, net_name: str, runtime: str, opts: dict):
     if net_name in _baseline_names() or net_name in FIXED:
         raise RegistryError(f"{name!r}: {net_name!r} is not a network; only networks (a shipped name, a path or "
                             f"{ARCH_PREFIX}ARCHITECTURE) run under a runtime")
-    from prgflow.shipped import GRAPH_RUNTIME, is_shipped, shipped_graph
+    from prgflow.shipped import GRAPH_RUNTIME, ships_graph
 
-    if runtime == GRAPH_RUNTIME and is_shipped(net_name) and shipped_graph(net_name) is not None:
+    if runtime == GRAPH_RUNTIME and ships_graph(net_name):  # checked (sha256) once, by the estimator
         from prgflow.estimators.runtime import shipped_graph_estimator
 
         return shipped_graph_estimator(name, net_name, opts["runtime_config"])
@@ -226,14 +226,14 @@ def prerequisites(name: str) -> tuple[tuple[str, ...], tuple[str, ...]]:
     (``("log",)`` for the oracle) and the optional packages it needs (a runtime's); as its card says."""
     from prgflow.estimators.runtime import runtime_packages
 
-    from prgflow.shipped import GRAPH_FILE, GRAPH_RUNTIME, is_shipped, shipped_dir
+    from prgflow.shipped import GRAPH_RUNTIME, ships_graph
 
     needs = ("log",) if name == "oracle" else ()
     inner = name[: -len(REFINE_SUFFIX)] if name.endswith(REFINE_SUFFIX) else name
     net, sep, runtime = inner.rpartition(RUNTIME_SEP)
     if not sep:
         return needs, (("torch",) if kind_of(inner) == "network" else ())
-    if runtime == GRAPH_RUNTIME and is_shipped(net) and os.path.isfile(os.path.join(shipped_dir(net), GRAPH_FILE)):
+    if runtime == GRAPH_RUNTIME and ships_graph(net):
         return needs, ("onnxruntime",)
     return needs, runtime_packages(runtime)
 
