@@ -134,14 +134,21 @@ def _on_device(name: str) -> str:
     return net + ("+lk" if refined else "")
 
 
+def _presmoothed(est) -> bool:
+    """Whether the network inside ``est`` (itself, or the start of a ``+lk``) pre-smooths noisy pairs."""
+    return bool(est.card.presmooth or getattr(getattr(est, "base", None), "card", est.card).presmooth)
+
+
 def estimate_images(
-    path1: str, path2: str, model: str = DEFAULT_MODEL, fit: str = "crop", device=None, refine: bool = True
+    path1: str, path2: str, model: str = DEFAULT_MODEL, fit: str = "crop", device=None, refine: bool = True,
+    presmooth: bool = True,
 ) -> dict:
     """Estimate ``s, tx, ty`` from image file ``path1`` to ``path2`` (files as the module docstring accepts).
 
     ``model``: any estimator name of :func:`prgflow.estimators.create_estimator` (a shipped network, by
     default from its ONNX graph, ``NAME`` for the PyTorch network, a run folder, a classical baseline);
-    ``refine`` adds ``+lk``.  ``device`` (other than the CPU) runs the PyTorch network: the default's
+    ``refine`` adds ``+lk``; ``presmooth`` lets a network blur a noisy pair first
+    (:mod:`prgflow.estimators.presmooth`).  ``device`` (other than the CPU) runs the PyTorch network: the default's
     shipped graph is replaced by the PyTorch network of the same weights.
     Convention: content of image 1 at normalised ``x`` appears in image 2 at
     ``H x`` (:mod:`prgflow.estimator`); ``tx_px, ty_px`` are in pixels of the
@@ -170,7 +177,7 @@ def estimate_images(
                          "give two images of the same size")
     p1, scale = centre_patch(img1, fit)
     p2, _ = centre_patch(img2, fit)
-    est = create_estimator(name, device=device)
+    est = create_estimator(name, device=device, presmooth=bool(presmooth))
     if est.card.kind == "refined":
         hs, conf = est.estimate_with_score(p1, p2)
     else:
@@ -179,7 +186,7 @@ def estimate_images(
     h = hs[0]
     px = to_pixels(h, scale)
     return {
-        "model": est.name, "fit": fit, "confidence": float(conf[0]), "patch_source_px": int(round(PATCH_SIZE * scale)),
+        "model": est.name, "presmooth": _presmoothed(est), "fit": fit, "confidence": float(conf[0]), "patch_source_px": int(round(PATCH_SIZE * scale)),
         "s": float(h[0]), "tx": float(h[1]), "ty": float(h[2]),
         "tx_px": float(px[1]), "ty_px": float(px[2]),
         "convention": "content of image1 at x appears in image2 at H x; H = [[1+s,0,tx],[0,1+s,ty],[0,0,1]] in coordinates normalised to a 300 px crop (1 unit = 150 px)",

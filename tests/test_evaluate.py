@@ -115,11 +115,13 @@ def test_per_image_rows_follow_their_set() -> None:
 def test_a_network_in_batches_runs_its_module_and_one_pair_per_call_its_estimate() -> None:
     from prgflow.estimators import create_estimator
 
-    est = create_estimator("vanilla4-t2s2-small-half")
+    est = create_estimator("vanilla4-t2s2-small-half", presmooth=False)
     fs = frozen_set("gamma1-clean", 6)
     g1, g2 = fs.inputs(grey=True)
     batched = predict(est, fs)
     assert np.array_equal(batched.h, predict_patches(est.model, g1, g2)[:, :3])
+    smoothing = create_estimator("vanilla4-t2s2-small-half")  # pre-smoothing lives in estimate: batches use it
+    assert np.array_equal(predict(smoothing, fs).h, smoothing.estimate(g1, g2))
     single = predict(est, fs, one_pair_per_call=True)
     assert np.array_equal(single.h, np.concatenate([est.estimate(g1[i : i + 1], g2[i : i + 1]) for i in range(6)]))
     assert np.allclose(single.h, batched.h, atol=1e-4)  # the same network; the two paths differ in the last bits
@@ -142,7 +144,8 @@ PINNED = {
 def test_pinned_numbers_of_prgflow_eval(key) -> None:
     name, set_name, n = key
     e_scale, e_trans, fail, share = PINNED[key]
-    (row,) = evaluate_named_model(name, sets=(set_name,), n=n)
+    # the networks as trained: pre-smoothing (tests/test_presmooth.py) came after these were recorded
+    (row,) = evaluate_named_model(name, sets=(set_name,), n=n, presmooth=False)
     assert row["e_scale"] == pytest.approx(e_scale, rel=1e-9, abs=1e-12)
     assert row["e_trans"] == pytest.approx(e_trans, rel=1e-9, abs=1e-12)
     assert row["failure_rate"] == fail and row.get("start_share") == share

@@ -51,6 +51,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--measure-basin", action="store_true",
                    help="also measure the Lucas-Kanade basin on the first <= 80 gamma1-clean pairs (into the JSON and the report)")
     add_json_option(p, "all rows (a file is also the cache of a resumable run)")
+    p.add_argument("--no-presmooth", action="store_true",
+                   help="feed trained networks the patches as given (default: noisy pairs are blurred first, "
+                        "prgflow.estimators.presmooth)")
     p.add_argument("--md", metavar="PATH", default="", help="the tables as Markdown")
     p.add_argument("--plot", metavar="PATH", default="", help="PNG: failure rate against severity, one line per method")
     p.add_argument("--fresh", action="store_true", help="ignore the rows already in --json")
@@ -80,7 +83,7 @@ def build_config(args: argparse.Namespace):
     cfg = RobustnessConfig(
         methods=tuple(_split(args.baselines) + _split(args.estimators)), sets=tuple(_split(args.sets)),
         severities=_severities(args.severity), camera_noise=args.camera_noise, n=args.n, source=args.source,
-        seed=args.seed, threshold_px=args.fail_px, basin_px=args.basin_px,
+        seed=args.seed, threshold_px=args.fail_px, basin_px=args.basin_px, presmooth=not args.no_presmooth,
     )
     if not cfg.sets:
         raise InputError("--sets is empty; give e.g. gamma1-clean,gamma1-da")
@@ -265,7 +268,9 @@ def report_markdown(rows: list[dict], doc: dict, cfg, plot: str = "") -> str:
         f"Errors in paper px (E_scale = |ds| x 90.5, E_trans = 64 |dt|); t = {t} px; A = the paper's accuracy against "
         f"the identity on the same pairs; mean over the pairs with an estimate; no estimate counts as a failure. "
         f"Start in basin: share of pairs whose estimate (for NAME+lk: NAME's, the start it refines) has both errors "
-        f"<= {cfg.basin_px:g} px, the measured Lucas-Kanade convergence range (docs/robustness.md).",
+        f"<= {cfg.basin_px:g} px, the measured Lucas-Kanade convergence range (docs/robustness.md).  ",
+        "Trained networks: " + ("noisy pairs pre-smoothed (prgflow.estimators.presmooth)." if cfg.presmooth
+                                else "fed the patches as given (--no-presmooth)."),
     ]
     if "basin_curve" in doc:
         lines += ["", "Lucas-Kanade basin, measured now (starts r px off the truth in zoom and in translation, share "

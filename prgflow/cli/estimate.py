@@ -31,13 +31,17 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--refine", action=argparse.BooleanOptionalAction, default=True,
                    help="polish the network's estimate with Lucas-Kanade and a global ZNCC search (the default "
                         "estimator, docs/refinement.md); --no-refine gives the network alone")
+    p.add_argument("--presmooth", action=argparse.BooleanOptionalAction, default=True,
+                   help="let the network blur a noisy pair a little first, by the pair's measured noise (the "
+                        "default, docs/robustness.md); --no-presmooth feeds it the patches as given")
     add_json_option(p, "the estimate (s, tx, ty, their pixels, confidence, model)")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     _check_json_is_no_image(args)
-    res = estimate_images(args.image1, args.image2, model=args.model, fit=args.fit, device=args.device, refine=args.refine)
+    res = estimate_images(args.image1, args.image2, model=args.model, fit=args.fit, device=args.device, refine=args.refine,
+                          presmooth=args.presmooth)
     print(f"model {res['model']}  (fit: {res['fit']}, patch from {res['patch_source_px']} px)")
     print(f"  s  = {res['s']:+.5f}   zoom x{1 + res['s']:.4f}")
     print(f"  tx = {res['tx']:+.5f}   {res['tx_px']:+.2f} px (image 1 content moved right)")

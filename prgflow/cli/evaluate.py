@@ -19,6 +19,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="frozen sets (default: the paper's four; flight-clean/flight-da: flight-like motion, almost no zoom)")
     p.add_argument("--per-image", action="store_true",
                    help="also split each set's errors by the source image its pairs were cut from")
+    p.add_argument("--presmooth", action=argparse.BooleanOptionalAction, default=True,
+                   help="a trained network blurs noisy pairs first (the default input path, docs/robustness.md); "
+                        "--no-presmooth measures the network as trained (its eval.json)")
     add_json_option(p, "the rows")
     p.set_defaults(func=run)
 
@@ -27,7 +30,8 @@ def run(args: argparse.Namespace) -> int:
     from prgflow.evaluation.report import evaluate_named_model, format_eval_table
 
     check_outputs(args, files=("json",))
-    rows = evaluate_named_model(args.model, sets=args.sets, n=args.n, source=args.source, per_image=args.per_image)
+    rows = evaluate_named_model(args.model, sets=args.sets, n=args.n, source=args.source, per_image=args.per_image,
+                                presmooth=args.presmooth)
     print(format_eval_table(rows))
     write_json_result(args.json, rows)
     return 0

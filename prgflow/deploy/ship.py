@@ -39,7 +39,7 @@ def ship_graph(name: str, n: int = 1000, progress: bool = True) -> dict:
     if not is_shipped(name):
         raise DeployError(f"{name!r} is not a shipped model (prgflow models --pretrained lists them)")
     folder = shipped_dir(name)
-    net = create_estimator(name, device="cpu")
+    net = create_estimator(name, device="cpu", presmooth=False)  # the graph is the network: compare them bare
     model = loaded_model(net)
     cfg = ExportConfig(dynamic_batch=True)
     path = os.path.join(folder, GRAPH_FILE)

@@ -24,8 +24,9 @@ class RefinedPairEstimator:
         self.base = inner_estimator  # the PairEstimator that gives the start
         self.card = card
         self.name = card.name
-        # classical baselines and networks go in as themselves (one pair / batches), anything else as its adapter
-        if inner_estimator.card.kind in ("classical", "network"):
+        # classical baselines go in as themselves (one pair at a time), anything else (networks with their
+        # pre-smoothing, runtimes) as its batched PairEstimator
+        if inner_estimator.card.kind == "classical":
             obj, batched = inner_estimator.inner, inner_estimator.batched_inner
         else:
             obj, batched = inner_estimator, True

@@ -66,6 +66,7 @@ def create_estimator(
     seed: int = 0,
     refine_config=None,
     runtime_config=None,
+    presmooth: bool = True,
 ):
     """The :class:`PairEstimator` called ``name`` (grammar in the module docstring).
 
@@ -75,12 +76,18 @@ def create_estimator(
     :func:`prgflow.estimator.resolve_device`); ``seed`` of the random weights
     of ``arch:`` names; ``refine_config`` the
     :class:`~prgflow.refinement.HybridConfig` of ``+lk``; ``runtime_config``
-    the :class:`~prgflow.deploy.runner.RuntimeConfig` of ``@RUNTIME``.
+    the :class:`~prgflow.deploy.runner.RuntimeConfig` of ``@RUNTIME``;
+    ``presmooth`` whether a trained network (shipped, a path, or one under a
+    runtime) blurs noisy pairs first (:mod:`prgflow.estimators.presmooth`,
+    ``card.presmooth``); ``False`` feeds it the patches as given.
     """
     if not isinstance(name, str) or not name.strip():
         raise RegistryError(f"an estimator name must be a non-empty string, got {name!r}; see list_estimators()")
     name = name.strip()
-    opts = dict(log=log, device=device, seed=seed, refine_config=refine_config, runtime_config=runtime_config)
+    if not isinstance(presmooth, bool):
+        raise RegistryError(f"presmooth must be True or False, got {presmooth!r}")
+    opts = dict(log=log, device=device, seed=seed, refine_config=refine_config, runtime_config=runtime_config,
+                presmooth=presmooth)
     return _build(name, opts)
 
 
@@ -134,7 +141,7 @@ def _runtime(name: str, net_name: str, runtime: str, opts: dict):
     if runtime == GRAPH_RUNTIME and ships_graph(net_name):  # checked (sha256) once, by the estimator
         from prgflow.estimators.runtime import shipped_graph_estimator
 
-        return shipped_graph_estimator(name, net_name, opts["runtime_config"])
+        return shipped_graph_estimator(name, net_name, opts["runtime_config"], _presmoothing(opts))
     net = _network(net_name, opts)
     return runtime_estimator(name, net, runtime, opts["runtime_config"])
 
@@ -145,10 +152,16 @@ def _network(name: str, opts: dict):
     if name.startswith(ARCH_PREFIX):
         return _architecture(name[len(ARCH_PREFIX):], name, opts)
     if name in _shipped_names() or _is_path(name):
-        return pretrained_network(name, device=opts["device"])
+        return pretrained_network(name, device=opts["device"], presmooth=_presmoothing(opts))
     if name.count(":") in (2, 3):  # the old ARCH:SIZE:WARPS[:half] spelling of arch:...
         return _architecture(name, name, opts)
     raise unknown_name(name)
+
+
+def _presmoothing(opts: dict):
+    from prgflow.estimators.presmooth import DEFAULT_PRESMOOTHING
+
+    return DEFAULT_PRESMOOTHING if opts.get("presmooth", True) else None
 
 
 def _architecture(body: str, name: str, opts: dict):

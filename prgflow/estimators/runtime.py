@@ -6,14 +6,18 @@ exported, and for int8 quantised, when the estimator is built).  A shipped
 model that ships its graph (:mod:`prgflow.shipped`) runs as ``NAME@ort-fp32``
 from that graph, without PyTorch and without an export
 (:func:`shipped_graph_estimator`).  The input path is the network's: float
-patches in [0, 1], luma for grey networks.
+patches in [0, 1], luma for grey networks, noisy pairs pre-smoothed as the
+network's (:mod:`prgflow.estimators.presmooth`).
 """
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
 from prgflow.estimators.patches import flat_pair, match_channels
+from prgflow.estimators.presmooth import DEFAULT_PRESMOOTHING, PreSmoothing, presmooth_pair
 from prgflow.estimators.protocol import EstimatorCard
 
 ONNX_PACKAGES = ("onnx", "onnxruntime")  # export (with its parity check) and the ONNX Runtime graphs
@@ -43,15 +47,18 @@ class RuntimeEstimator:
 
     batched_inner = True
 
-    def __init__(self, runner, network, card: EstimatorCard) -> None:
+    def __init__(self, runner, network, card: EstimatorCard, presmooth: PreSmoothing | None = None) -> None:
         self.runner = runner
         self.inner = runner
         self.network = network  # the NetworkEstimator it was exported from (None: a bare runner, runner_estimator)
-        self.card = card
+        self.card = replace(card, presmooth=presmooth is not None)
         self.name = card.name
+        self.presmooth = presmooth  # prgflow.estimators.presmooth; None: the graph sees the patches as given
 
     def estimate(self, p1: np.ndarray, p2: np.ndarray) -> np.ndarray:
         a, b = flat_pair(p1, p2)
+        if self.presmooth is not None:
+            a, b = presmooth_pair(a, b, self.presmooth)
         grey = self.card.grey  # the network's
         x = np.concatenate([match_channels(a, grey), match_channels(b, grey)], axis=-1).transpose(0, 3, 1, 2)
         return np.asarray(self.runner(np.ascontiguousarray(x, np.float32)), np.float64).reshape(len(a), 3)
@@ -79,7 +86,7 @@ def runtime_estimator(name: str, network, runtime: str, runtime_config=None) -> 
     card = EstimatorCard(name, "runtime", f"{nc.description}, exported: {runtime} ({runner.notes})",
                          parts=(*nc.parts, runtime), resolution=nc.resolution, grey=nc.grey, trained=nc.trained,
                          blank=nc.blank, requires=runtime_packages(runtime))
-    return RuntimeEstimator(runner, network, card)
+    return RuntimeEstimator(runner, network, card, network.presmooth)  # the same input as the network
 
 
 def runner_estimator(name: str, runner, grey: bool) -> RuntimeEstimator:
@@ -90,10 +97,12 @@ def runner_estimator(name: str, runner, grey: bool) -> RuntimeEstimator:
     return RuntimeEstimator(runner, None, card)
 
 
-def shipped_graph_estimator(name: str, net_name: str, runtime_config=None) -> RuntimeEstimator:
+def shipped_graph_estimator(name: str, net_name: str, runtime_config=None,
+                            presmooth: PreSmoothing | None = DEFAULT_PRESMOOTHING) -> RuntimeEstimator:
     """Shipped model ``net_name``'s own ONNX graph (:func:`prgflow.shipped.shipped_graph`) under ONNX Runtime fp32.
 
-    No PyTorch: the card comes from the model's config.json, the graph from its folder.
+    No PyTorch: the card comes from the model's config.json, the graph from its folder.  ``presmooth`` as
+    :func:`prgflow.estimators.network.pretrained_network`'s.
     """
     from prgflow.deploy.runner import RuntimeConfig, ort_runner
     from prgflow.errors import DeployError
@@ -110,7 +119,8 @@ def shipped_graph_estimator(name: str, net_name: str, runtime_config=None) -> Ru
              f"{float(info.get('parity_max_abs', float('nan'))):.1e} against PyTorch)")
     runner = ort_runner(GRAPH_RUNTIME, path, runtime_config or RuntimeConfig(), notes)
     what = f"{cfg['arch']} {cfg['size']} {cfg['warps']}" + (" at half resolution" if int(cfg.get("resolution", 128)) != 128 else "")
-    card = EstimatorCard(name, "runtime", f"trained network {net_name} ({what}), {notes}",
+    smooth = ", noise-adaptive pre-smoothing" if presmooth is not None else ""
+    card = EstimatorCard(name, "runtime", f"trained network {net_name} ({what}){smooth}, {notes}",
                          parts=(net_name, GRAPH_RUNTIME), resolution=int(cfg.get("resolution", 128)),
                          grey=bool(cfg.get("grey", True)), trained=True, blank="finite", requires=("onnxruntime",))
-    return RuntimeEstimator(runner, None, card)
+    return RuntimeEstimator(runner, None, card, presmooth)

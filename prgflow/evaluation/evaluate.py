@@ -20,7 +20,8 @@ stay what they were:
 * a ``network`` in batches runs its module on the channels-last tensor of the stacked uint8 patches
   (:func:`predict_patches`), the path the shipped models' numbers were measured with
   (:meth:`prgflow.estimator.Estimator.estimate` makes the tensor contiguous first, which moves the
-  predictions by about 1e-5 paper px); ``one_pair_per_call`` calls ``estimate`` for every kind.
+  predictions by about 1e-5 paper px), unless it pre-smooths noisy pairs (``card.presmooth``), which happens
+  in its ``estimate``; ``one_pair_per_call`` calls ``estimate`` for every kind.
 
 Timing covers the estimator's calls alone (the set's conversion to its input excluded):
 ``ms_per_pair`` CPU milliseconds per pair (the calling thread's with ``one_pair_per_call``, which also holds
@@ -160,7 +161,7 @@ def _refined(est, p1: np.ndarray, p2: np.ndarray) -> tuple[np.ndarray, np.ndarra
 
 def _network_module(est, p1: np.ndarray, p2: np.ndarray) -> tuple[np.ndarray, None]:
     model = getattr(est, "model", None)  # a network estimator without its module runs its estimate
-    if model is None:
+    if model is None or getattr(est, "presmooth", None) is not None:  # pre-smoothing lives in its estimate
         return _estimate(est, p1, p2)
     return predict_patches(model, p1, p2, batch_size=len(p1))[:, :3], None
 

@@ -9,16 +9,19 @@ from prgflow.table import Col, text_lines
 
 
 def evaluate_named_model(
-    model: str, sets=SET_NAMES, n: int = DEFAULT_N, source: str = "embedded:test", per_image: bool = False
+    model: str, sets=SET_NAMES, n: int = DEFAULT_N, source: str = "embedded:test", per_image: bool = False,
+    presmooth: bool = True,
 ) -> list[dict]:
     """Rows per frozen set (and, with ``per_image``, per source image of each set: rows with an ``image`` key)
     for any estimator name of :func:`prgflow.estimators.create_estimator`.
 
     A network, ``NAME+lk`` and ``NET@RUNTIME`` run in batches of 64 pairs; a classical baseline one pair at a
     time on one thread (:data:`~prgflow.evaluation.evaluate.ONE_PAIR_KINDS`).  A network's rows are named
-    after its weights and add its ``arch``, ``size`` and ``warps``.
+    after its weights and add its ``arch``, ``size`` and ``warps``.  ``presmooth``: a trained network's
+    noise-adaptive pre-smoothing (:func:`~prgflow.estimators.create_estimator`); ``False`` measures the
+    network as trained, the numbers of its ``eval.json``.
     """
-    est = create_estimator(model)
+    est = create_estimator(model, presmooth=presmooth)
     name, extra = None, {}
     if est.card.kind == "network":
         net = est.inner  # prgflow.estimator.Estimator

@@ -255,11 +255,12 @@ class RobustnessConfig:
     seed: int = DEFAULT_SEED
     threshold_px: float = COMPONENT_THRESHOLD_PX
     basin_px: float = BASIN_PX
+    presmooth: bool = True  # trained networks blur noisy pairs first (prgflow.estimators.presmooth)
 
     def fingerprint(self) -> dict:
         """What a cached row depends on besides its method and condition."""
         return {"version": ROBUSTNESS_VERSION, "n": self.n, "source": self.source, "seed": self.seed,
-                "threshold_px": self.threshold_px, "basin_px": self.basin_px}
+                "threshold_px": self.threshold_px, "basin_px": self.basin_px, "presmooth": self.presmooth}
 
 
 def set_names() -> tuple[str, ...]:
@@ -322,14 +323,16 @@ def check_methods(methods: Iterable[str], option: str = "--estimators") -> tuple
 Predictor = Callable[[str, FrozenSet], tuple[np.ndarray, float, float]]
 
 
-def predict_frozen(method: str, fs: FrozenSet) -> tuple[np.ndarray, float, float]:
+def predict_frozen(method: str, fs: FrozenSet, presmooth: bool = True) -> tuple[np.ndarray, float, float]:
     """Predictions ``[N, 3]``, CPU and wall ms per pair of one method, one thread, one pair a call
     (:func:`prgflow.evaluation.evaluate.predict`: networks and ``NAME+lk`` included).  Each method gets the
     set's own pixels (RGB, or grey under camera noise) by its kind's rule: the classical methods convert
-    them to luma, the networks get the set's luma, a refinement aligns on max(R, G, B)."""
+    them to luma, the networks get the set's luma, a refinement aligns on max(R, G, B).  ``presmooth``:
+    :func:`~prgflow.estimators.create_estimator`'s."""
+    from prgflow.estimators import create_estimator
     from prgflow.evaluation.evaluate import predict
 
-    p = predict(method, fs, one_pair_per_call=True)
+    p = predict(create_estimator(method, presmooth=presmooth), fs, one_pair_per_call=True)
     return p.h, p.ms_per_pair, p.ms_wall_per_pair
 
 
@@ -368,7 +371,7 @@ def jobs(cfg: RobustnessConfig) -> list[tuple[Condition, str]]:
 
 def run_robustness(
     cfg: RobustnessConfig,
-    predict: Predictor = predict_frozen,
+    predict: Predictor | None = None,
     cached: dict[str, dict] | None = None,
     on_row: Callable[[dict], None] = lambda row: None,
     progress: Callable[..., Iterator] = lambda it, **kw: iter(it),
@@ -376,11 +379,13 @@ def run_robustness(
     """Rows for every job of ``cfg`` (:func:`jobs` order); rows in ``cached`` (by ``key``) are reused.
 
     ``on_row`` sees each new row as soon as it exists (to save progress); ``progress`` wraps the loop over
-    the jobs still to do (a progress bar).  A ``NAME+lk`` row's basin share is of ``NAME``'s predictions on
+    the jobs still to do (a progress bar); ``predict`` defaults to :func:`predict_frozen` with ``cfg.presmooth``.  A ``NAME+lk`` row's basin share is of ``NAME``'s predictions on
     the same pairs (run once more if ``NAME`` is not itself a method of the run).
     """
     if cfg.n <= 0:
         raise InputError(f"--n must be positive, got {cfg.n}")
+    if predict is None:
+        predict = lambda method, fs: predict_frozen(method, fs, cfg.presmooth)  # noqa: E731
     cached = dict(cached or {})
     todo = [(c, m) for c, ms in _by_condition(jobs(cfg)) for m in _inners_first(ms) if f"{m}|{c.key}" not in cached]
     fs, preds, current = None, {}, None

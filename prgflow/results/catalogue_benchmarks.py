@@ -70,25 +70,54 @@ register(
     Entry(
         name="robustness", kind="benchmark",
         summary="failure rates on every set, clean, DA and camera noise, 1000 pairs a set; then the severity sweep "
-                "and the Lucas-Kanade basin, 200 pairs a set",
+                "and the Lucas-Kanade basin, 200 pairs a set; then the network fed its patches as given "
+                "(--no-presmooth), 1000 pairs a set",
         outputs=results("robustness/robustness.json", "robustness/robustness.md",
-                        "robustness/sweep.json", "robustness/sweep.md", "robustness/sweep.png"),
+                        "robustness/sweep.json", "robustness/sweep.md", "robustness/sweep.png",
+                        "robustness/network_raw.json", "robustness/network_raw.md"),
         steps=(prgflow(f"bench robustness --n 1000 --estimators resnet4-t2s2-large {ROBUST} "
                        f"--camera-noise --fresh --json {R}/robustness/robustness.json "
                        f"--md {R}/robustness/robustness.md"),
                prgflow(f"bench robustness --n 200 --estimators resnet4-t2s2-large {ROBUST} --severity 0,0.5,1,1.5 "
                        f"--camera-noise --measure-basin --fresh --json {R}/robustness/sweep.json "
-                       f"--md {R}/robustness/sweep.md --plot {R}/robustness/sweep.png")),
+                       f"--md {R}/robustness/sweep.md --plot {R}/robustness/sweep.png"),
+               prgflow(f"bench robustness --n 1000 --baselines '' --estimators resnet4-t2s2-large --camera-noise "
+                       f"--no-presmooth --fresh --json {R}/robustness/network_raw.json "
+                       f"--md {R}/robustness/network_raw.md")),
         quick=(prgflow(f"bench robustness --n 2 --estimators resnet4-t2s2-large {ROBUST} "
                        f"--camera-noise --fresh --json {R}/robustness/robustness.json "
                        f"--md {R}/robustness/robustness.md"),
                prgflow(f"bench robustness --n 2 --estimators resnet4-t2s2-large {ROBUST} --severity 0,1 "
                        f"--camera-noise --measure-basin --fresh --json {R}/robustness/sweep.json "
-                       f"--md {R}/robustness/sweep.md --plot {R}/robustness/sweep.png")),
-        weights=("resnet4-t2s2-large",), extras=("matplotlib",), minutes=50,
+                       f"--md {R}/robustness/sweep.md --plot {R}/robustness/sweep.png"),
+               prgflow(f"bench robustness --n 2 --baselines '' --estimators resnet4-t2s2-large --camera-noise "
+                       f"--no-presmooth --fresh --json {R}/robustness/network_raw.json "
+                       f"--md {R}/robustness/network_raw.md")),
+        weights=("resnet4-t2s2-large",), extras=("matplotlib",), minutes=55,
         source="docs/results/robustness/robustness.md, docs/results/robustness/sweep.md (headers), docs/robustness.md",
         note="--fresh: the benchmark's own row cache (its --json) does not know the weights, so a rerun after "
              "new weights must not reuse it",
+    ),
+    Entry(
+        name="presmooth-validation", kind="benchmark",
+        summary="the network alone with and without noise-adaptive pre-smoothing on the validation photographs "
+                "(debian-photos:val), 300 pairs a set, DA and camera noise at severity 0.5 / 1 / 1.5: what its "
+                "ramp was chosen on",
+        outputs=results("robustness/presmooth_val.json", "robustness/presmooth_val.md",
+                        "robustness/presmooth_val_raw.json", "robustness/presmooth_val_raw.md"),
+        steps=tuple(prgflow(f"bench robustness --source debian-photos:val --n 300 --baselines '' --estimators "
+                            f"resnet4-t2s2-large --sets gamma1-clean,gamma1-da,gamma2-clean,gamma2-da,flight-da "
+                            f"--camera-noise --severity 0.5,1,1.5{flag} --fresh --json {R}/robustness/{stem}.json "
+                            f"--md {R}/robustness/{stem}.md")
+                    for flag, stem in (("", "presmooth_val"), (" --no-presmooth", "presmooth_val_raw"))),
+        quick=tuple(prgflow(f"bench robustness --source embedded:train --n 2 --baselines '' --estimators "
+                            f"resnet4-t2s2-large --sets gamma1-clean,gamma1-da --severity 1{flag} --fresh "
+                            f"--json {R}/robustness/{stem}.json --md {R}/robustness/{stem}.md")
+                    for flag, stem in (("", "presmooth_val"), (" --no-presmooth", "presmooth_val_raw"))),
+        weights=("resnet4-t2s2-large",), minutes=5,
+        source="docs/robustness.md",
+        note="needs the validation photographs (docs/data.md: the debian-photos source); the quick variant "
+             "uses the embedded training photographs instead",
     ),
     Entry(
         name="confidence", kind="benchmark",
@@ -103,10 +132,12 @@ register(
         note="rewrites the shipped calibration prgflow/refinement/confidence.json, as the recorded command does; its "
              "--json (the table of docs/refinement.md) is not a committed file",
     ),
-    per_image("resnet4-t2s2-large", "resnet4-t2s2-large", "--sets gamma1-clean gamma1-da", ("resnet4-t2s2-large",)),
-    per_image("orb", "orb", "--sets gamma1-clean gamma1-da", ()),
-    per_image("resnet4-t2s2-large_train_photos", "resnet4-t2s2-large", "--source embedded:train --sets gamma1-clean",
+    # the network as trained (--no-presmooth): docs/findings.md is about what training gave it
+    per_image("resnet4-t2s2-large", "resnet4-t2s2-large", "--sets gamma1-clean gamma1-da --no-presmooth",
               ("resnet4-t2s2-large",)),
+    per_image("orb", "orb", "--sets gamma1-clean gamma1-da", ()),
+    per_image("resnet4-t2s2-large_train_photos", "resnet4-t2s2-large",
+              "--source embedded:train --sets gamma1-clean --no-presmooth", ("resnet4-t2s2-large",)),
     Entry(
         name="swap-power", kind="benchmark",
         summary="Fig. Power: hover power pies against frame size, from the paper's tables (no measurement)",
