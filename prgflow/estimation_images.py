@@ -134,11 +134,6 @@ def _on_device(name: str) -> str:
     return net + ("+lk" if refined else "")
 
 
-def _presmoothed(est) -> bool:
-    """Whether the network inside ``est`` (itself, or the start of a ``+lk``) pre-smooths noisy pairs."""
-    return bool(est.card.presmooth or getattr(getattr(est, "base", None), "card", est.card).presmooth)
-
-
 def estimate_images(
     path1: str, path2: str, model: str = DEFAULT_MODEL, fit: str = "crop", device=None, refine: bool = True,
     presmooth: bool = True,
@@ -186,7 +181,7 @@ def estimate_images(
     h = hs[0]
     px = to_pixels(h, scale)
     return {
-        "model": est.name, "presmooth": _presmoothed(est), "fit": fit, "confidence": float(conf[0]), "patch_source_px": int(round(PATCH_SIZE * scale)),
+        "model": est.name, "presmooth": est.card.presmooth, "fit": fit, "confidence": float(conf[0]), "patch_source_px": int(round(PATCH_SIZE * scale)),
         "s": float(h[0]), "tx": float(h[1]), "ty": float(h[2]),
         "tx_px": float(px[1]), "ty_px": float(px[2]),
         "convention": "content of image1 at x appears in image2 at H x; H = [[1+s,0,tx],[0,1+s,ty],[0,0,1]] in coordinates normalised to a 300 px crop (1 unit = 150 px)",

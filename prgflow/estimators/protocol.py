@@ -41,7 +41,7 @@ class EstimatorCard:
     grey: bool = True  # True: RGB input is converted to ITU-R 601 luma first
     estimates_zoom: bool = True  # False: s is always 0 (translation only)
     trained: bool = True  # False: an architecture with seeded random weights (arch:...)
-    presmooth: bool = False  # True: noisy pairs are blurred before the network (prgflow.estimators.presmooth)
+    presmooth: bool = False  # True: noisy pairs are blurred before the network (its own, or a +lk's start)
     blank: str = "nan"  # "nan" | "finite": the answer on a textureless pair
     needs: tuple[str, ...] = ()
     requires: tuple[str, ...] = ()

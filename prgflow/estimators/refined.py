@@ -77,7 +77,7 @@ def refined_card(name: str, inner: EstimatorCard, config) -> EstimatorCard:
             f"(pyramid of {lk.levels}, Huber weights, gain/bias projected out) on {describe_channel(config)}; "
             f"{describe_rescue(config)} below ZNCC {config.accept_zncc}")
     return EstimatorCard(name, "refined", what, parts=(*inner.parts, "lucas-kanade"), resolution=128, grey=False,
-                         trained=inner.trained, blank=inner.blank, requires=inner.requires)
+                         trained=inner.trained, presmooth=inner.presmooth, blank=inner.blank, requires=inner.requires)
 
 
 def confidence_of_estimate(h: np.ndarray, p1: np.ndarray, p2: np.ndarray) -> np.ndarray:

@@ -161,7 +161,7 @@ def _network(name: str, opts: dict):
 def _presmoothing(opts: dict):
     from prgflow.estimators.presmooth import DEFAULT_PRESMOOTHING
 
-    return DEFAULT_PRESMOOTHING if opts.get("presmooth", True) else None
+    return DEFAULT_PRESMOOTHING if opts["presmooth"] else None
 
 
 def _architecture(body: str, name: str, opts: dict):
