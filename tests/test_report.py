@@ -26,7 +26,7 @@ from prgflow.results.registry import NOT_RESULTS, all_entries, get_entry, select
 from prgflow.results.runner import RunConfig, run_entries
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-RUNNABLE = [e for e in all_entries() if e.kind != "archived"]
+RUNNABLE = all_entries()
 FILL = Layout(out="OUTDIR", work="WORKDIR")
 
 
@@ -53,7 +53,9 @@ def test_a_new_result_file_is_uncovered_until_an_entry_names_it(tmp_path):
     for path in NOT_RESULTS:
         (tmp_path / path).write_text("x")
     assert uncovered(str(tmp_path), all_entries()) == ["docs/results/sub/new.json"]
-    named = Entry(name="new", kind="archived", summary="s", outputs=("docs/results/sub/new.json",), recorded="x")
+    named = Entry(name="new", kind="benchmark", summary="s", outputs=("docs/results/sub/new.json",),
+                  steps=(prgflow("eval orb --n 2 --json {out}/docs/results/sub/new.json"),),
+                  quick=(prgflow("eval orb --n 1 --json {out}/docs/results/sub/new.json"),))
     assert uncovered(str(tmp_path), [named]) == []
 
 
@@ -200,7 +202,7 @@ def test_check_on_a_copy_of_the_repository(tmp_path, capsys):
         os.symlink(os.path.join(REPO, *folder), root / os.path.join(*folder))
     assert main(["report", "--check", "--root", str(root)]) == 1  # the training entries are never run by default
     out = capsys.readouterr().out
-    assert "0 file(s) no entry accounts for" in out and "unrecorded model-resnet4-t2s2-large:" in out and "archived" in out
+    assert "0 file(s) no entry accounts for" in out and "unrecorded model-resnet4-t2s2-large:" in out
 
     swap = get_entry("swap-power")
     save_record(str(root), swap.name, make_record(swap, str(root), str(root), quick=False, seconds=1.0))
@@ -282,8 +284,6 @@ def test_refusals_are_one_line(tmp_path, capsys):
     assert "matches no entry" in err and err.count("\n") == 1
     assert main(["report", "--only", "model-resnet4-t2s2-large"]) == 2
     assert "add --training" in capsys.readouterr().err
-    assert main(["report", "--only", "selfsup-finetune"]) == 2
-    assert "archived" in capsys.readouterr().err
     blocker = tmp_path / "file"
     blocker.write_text("")
     assert main(["report", "--quick", "--out", str(blocker / "sub"), "--only", "classical"]) == 2
@@ -295,3 +295,32 @@ def test_list_names_every_entry(tmp_path, capsys):
     assert [e["name"] for e in doc["entries"]] == [e.name for e in all_entries()]
     assert f"{len(all_entries())} entries" in capsys.readouterr().out
     assert len(files_under(REPO)) > 0
+
+
+def test_the_detach_warps_tables_are_the_paper_tables_runs_but_for_the_option():
+    paper = list(get_entry("paper-tables").steps[0].argv)
+    steps = get_entry("detach-warps-architectures").steps
+    assert [s.argv[1] for s in steps] == ["DiffArchLarge", "DiffArchSmall"]
+    for step in steps:
+        argv = list(step.argv)
+        assert argv[-1] == "--detach-warps"
+        mine, theirs = argv[2:-1], paper[2:]
+        out = theirs.index("--out")
+        assert mine[:out] + mine[out + 2:] == theirs[:out] + theirs[out + 2:]  # same budget, photographs, runs cache
+
+
+def test_the_warp_gradient_runs_train_the_diff_arch_large_resnet4_row():
+    from prgflow.experiments.runner import Budget, Runner
+    from prgflow.experiments.spec import RunSpec
+    from prgflow.training.config import load_config
+
+    paper = list(get_entry("paper-tables").steps[0].argv)
+    value = lambda flag: paper[paper.index(flag) + 1]  # noqa: E731
+    budget = Budget(steps=int(value("--budget-steps")), batch_size=int(value("--batch-size")), lr=float(value("--lr")),
+                    source=value("--source"), schedule=value("--schedule"))
+    row = Runner(budget, runs_dir="unused", train=False).train_config(RunSpec("resnet", "large", "Tx2,Sx2"), "unused")
+    mine = load_config(os.path.join(REPO, "configs", "experiments", "warp-gradient-resnet4-t2s2-large.yaml"))
+    fields = ("arch", "size", "warps", "grey", "source", "gamma", "da_strength", "batch_size", "lr", "lr_schedule",
+              "warmup_steps", "total_steps", "seed", "val_pairs", "detach_warps")
+    assert {f: getattr(mine, f) for f in fields} == {f: getattr(row, f) for f in fields}
+    assert mine.extra.get("input", "I") == row.extra["input"] == "I"

@@ -1,5 +1,8 @@
 # Self-supervised fine-tune (no labels in the loss) of the shipped resnet4-t2s2-small:
 #   prgflow train configs/experiments/selfsup-finetune-resnet4-t2s2-small.yaml   (add --resume to continue)
+# The committed result (docs/results/selfsup_finetune/) is regenerated, run and evaluations, by
+#   prgflow report --training --only selfsup-finetune
+# The run has a step budget, not a time budget, so that every machine trains the same network.
 # Loss: D_SSIM(I) between W(P1, h) and P2 (paper Eq. 5), symmetric (also W(P2, h^-1) vs P1),
 # averaged over a blur pyramid (sigma 0, 2, 4 px), plus a penalty outside the training range.
 # The labelled validation in the log only monitors the run; the result reported in docs/findings.md
@@ -23,8 +26,8 @@ lr: 0.0001
 lr_schedule: cosine
 warmup_steps: 50
 steps_per_epoch: 250
-max_steps: 1500
-max_minutes: 45
+max_steps: 800
+max_minutes: 0
 early_stopping_patience: 1000
 checkpoint_every: 100
 log_every: 20
@@ -32,3 +35,4 @@ seed: 2
 threads: 1
 init_from: prgflow/pretrained/resnet4-t2s2-small/model.safetensors
 out_dir: runs/selfsup-finetune-resnet4-t2s2-small
+tensorboard: false

@@ -134,8 +134,7 @@ register(
         extras=ONNX + OPENVINO, minutes=2, source="docs/deployment.md", note="random weights: operator times only",
     ),
     accuracy(RESNET_L, "ort-fp32,ort-int8,openvino-bf16,openvino-int8", "", edited=True,
-             note="the recorded command wrote no file (--markdown added here); the committed page adds a hand-written "
-                  "weights line (measured with the 24,000-step weights of commit 915e6fa, since replaced)"),
+             note="the recorded command wrote no file (--markdown added here, and no --json, as the docs state it)"),
     accuracy(SMALL_HALF, "ort-fp32,openvino-fp32,openvino-bf16,ort-int8,openvino-int8", "",
              note="the recorded command kept its graphs in --workdir runs/bench-acc; here a fresh scratch folder"),
     accuracy("vanilla4-t2s2-large-gamma2", "ort-fp32,openvino-fp32,openvino-bf16,ort-int8,openvino-int8", " --threads 1"),

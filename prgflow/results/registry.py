@@ -16,10 +16,10 @@ from prgflow.results.entry import KINDS, Entry
 
 CATALOGUES = (
     "prgflow.results.catalogue_training",
+    "prgflow.results.catalogue_studies",
     "prgflow.results.catalogue_benchmarks",
     "prgflow.results.catalogue_deploy",
     "prgflow.results.catalogue_flights",
-    "prgflow.results.catalogue_archived",
 )
 
 # files of docs/results that are not results: the folder's own page and the report's manifest
@@ -51,7 +51,7 @@ def _load() -> None:
 
 
 def all_entries() -> list[Entry]:
-    """Every entry in run order: training, then benchmarks, then archived (never run)."""
+    """Every entry in run order: training, then benchmarks."""
     _load()
     order = list(KINDS)
     return sorted(_ENTRIES.values(), key=lambda e: order.index(e.kind))  # stable: registration order within a kind
