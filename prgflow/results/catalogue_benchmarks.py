@@ -13,8 +13,8 @@ from prgflow.results.registry import register
 R = "{out}/docs/results"
 ROBUST = DEFAULT_ESTIMATOR  # the robustness claim is the default estimator's (the shipped graph, refined)
 PAPER_TABLES = ("DiffWarping", "DiffInputs", "DiffLossFunc", "DiffCompression", "DiffArchLarge", "DiffArchSmall", "TradMethods")
-EXPERIMENTS = ("experiments all --budget-steps {steps} --batch-size {batch} --lr 0.0005 --schedule cosine --eval-pairs {pairs} "
-               "--source embedded:train+procedural --threads 1 --runs-dir {runs} --out {out}/docs/results")
+EXPERIMENTS = ("experiments {table} --budget-steps {steps} --batch-size {batch} --lr 0.0005 --schedule cosine --eval-pairs {pairs} "
+               "--source embedded:train+procedural --threads 1 --runs-dir {runs} --out {results}")
 REFINEMENT_METHODS = "identity,fft,surf,orb,fast,brisk,harris,ecc,resnet4-t2s2-large,resnet4-t2s2-large+lk,fft+lk"
 
 
@@ -37,8 +37,8 @@ register(
         name="paper-tables", kind="benchmark",
         summary="the paper's tables DiffWarping ... TradMethods and Fig. AccCombined at 600 steps x batch 24 a run",
         outputs=results(*(f"{t}.{ext}" for t in PAPER_TABLES for ext in ("md", "csv")), "AccCombined.json", "AccCombined.png"),
-        steps=(prgflow(EXPERIMENTS.format(steps=600, batch=24, pairs=200, runs="runs/experiments", out="{out}")),),
-        quick=(prgflow(EXPERIMENTS.format(steps=1, batch=2, pairs=2, runs="{work}/runs", out="{out}")),),
+        steps=(prgflow(EXPERIMENTS.format(table="all", steps=600, batch=24, pairs=200, runs="runs/experiments", results=R)),),
+        quick=(prgflow(EXPERIMENTS.format(table="all", steps=1, batch=2, pairs=2, runs="{work}/runs", results=R)),),
         minutes=200, extras=("matplotlib",),
         source="each table's header (docs/results/DiffWarping.md, ...), docs/results/AccCombined.json, docs/findings.md",
         note="trains 32 runs; finished runs cached in runs/experiments are reused (the budget is part of each run's "

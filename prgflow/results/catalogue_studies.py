@@ -25,9 +25,8 @@ QUIET = "--no-progress"
 
 
 def detached_tables(steps: int, batch: int, pairs: int, runs: str) -> tuple:
-    base = EXPERIMENTS.format(steps=steps, batch=batch, pairs=pairs, runs=runs, out="{out}").replace(
-        f"--out {R}", f"--out {DETACH}")
-    return tuple(prgflow(base.replace("experiments all", f"experiments {t}") + " --detach-warps") for t in ARCH_TABLES)
+    return tuple(prgflow(EXPERIMENTS.format(table=t, steps=steps, batch=batch, pairs=pairs, runs=runs, results=DETACH)
+                         + " --detach-warps") for t in ARCH_TABLES)
 
 
 def warp_gradient_steps(quick: bool) -> tuple:
