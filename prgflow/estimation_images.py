@@ -29,11 +29,10 @@ import numpy as np
 
 from prgflow.data.pairs import PATCH_SIZE
 from prgflow.errors import DataError, InputError
-from prgflow.estimators.registry import DEFAULT_ESTIMATOR
+from prgflow.estimators.registry import DEFAULT_ESTIMATOR, DEFAULT_NETWORK
 from prgflow.metrics import to_pixels
 
 FIT_MODES = ("crop", "resize")
-DEFAULT_MODEL = DEFAULT_ESTIMATOR.removesuffix("+lk")  # refined unless refine=False
 MIN_RESIZE_SIDE = 32
 ACCEPTED = "8- or 16-bit integer, or float in [0, 1]"
 
@@ -135,14 +134,16 @@ def _on_device(name: str) -> str:
 
 
 def estimate_images(
-    path1: str, path2: str, model: str = DEFAULT_MODEL, fit: str = "crop", device=None, refine: bool = True,
+    path1: str, path2: str, model: str | None = None, fit: str = "crop", device=None, refine: bool = True,
     presmooth: bool = True,
 ) -> dict:
     """Estimate ``s, tx, ty`` from image file ``path1`` to ``path2`` (files as the module docstring accepts).
 
-    ``model``: any estimator name of :func:`prgflow.estimators.create_estimator` (a shipped network, by
-    default from its ONNX graph, ``NAME`` for the PyTorch network, a run folder, a classical baseline);
-    ``refine`` adds ``+lk``; ``presmooth`` lets a network blur a noisy pair first
+    ``model``: any estimator name of :func:`prgflow.estimators.create_estimator` (a shipped network
+    ``NAME@ort-fp32`` from its ONNX graph, ``NAME`` for the PyTorch network, a cascade, a run folder, a classical
+    baseline); ``None`` = the default estimator (:data:`~prgflow.estimators.registry.DEFAULT_ESTIMATOR`), or with
+    ``refine=False`` the default network alone (the cascade
+    :data:`~prgflow.estimators.registry.DEFAULT_NETWORK`); ``refine`` adds ``+lk`` to a named model; ``presmooth`` lets a network blur a noisy pair first
     (:mod:`prgflow.estimators.presmooth`).  ``device`` (other than the CPU) runs the PyTorch network: the default's
     shipped graph is replaced by the PyTorch network of the same weights.
     Convention: content of image 1 at normalised ``x`` appears in image 2 at
@@ -154,6 +155,8 @@ def estimate_images(
 
     if fit not in FIT_MODES:
         raise InputError(f"fit must be one of {FIT_MODES}, not {fit!r}")
+    if model is None:
+        model = DEFAULT_ESTIMATOR if refine else DEFAULT_NETWORK
     if not isinstance(model, str) or not model.strip():
         raise InputError(f"model must be an estimator name, got {model!r}")
     name = model.strip()

@@ -28,7 +28,7 @@ FAST_RUNTIMES = {f"{SMALL}@torch", f"{SMALL}@ort-fp32", f"{SMALL}@ort-int8"}
 SLOW = pytest.mark.skipif(not os.environ.get("PRGFLOW_SLOW_TESTS"), reason="slow (an export each): PRGFLOW_SLOW_TESTS=1")
 # median E_scale + E_trans (paper px) on the known pairs: classical and refined methods are sub-pixel on this
 # texture; a network (also exported / int8) is within the paper's failure threshold (10 px)
-TOLERANCE_PX = {"classical": 1.5, "refined": 1.5, "network": 10.0, "runtime": 10.0}
+TOLERANCE_PX = {"classical": 1.5, "refined": 1.5, "network": 10.0, "runtime": 10.0, "cascade": 10.0}
 
 
 def _param(name: str):

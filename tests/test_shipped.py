@@ -31,13 +31,14 @@ def test_a_shipped_graph_is_the_export_of_the_weights_beside_it(name):
     assert info["graph_sha256"] == sha256_file(path)
     assert info["parity_max_abs"] < 1e-3
     # its frozen-set medians were measured on the pairs of eval.json: the PyTorch column is eval.json's (up to the float
-    # rounding of another batch size: at most 0.002 px, on the gamma2-DA median)
+    # rounding of another batch size: at most 0.002 px on a working network's medians, 0.015 px on the 51 px gamma1-DA
+    # median of the gamma2 VanillaNet as trained, whose zoom collapses there: 1e-3 of the median)
     with open(os.path.join(d, "eval.json"), encoding="utf-8") as f:
         evals = {r["set"]: r for r in json.load(f) if r["source"] == "embedded:test"}
     for row in info["accuracy"]:
         assert row["n"] == evals[row["set"]]["n"]
-        assert row["torch_e_scale"] == pytest.approx(evals[row["set"]]["e_scale"], abs=0.01)
-        assert row["torch_e_trans"] == pytest.approx(evals[row["set"]]["e_trans"], abs=0.01)
+        assert row["torch_e_scale"] == pytest.approx(evals[row["set"]]["e_scale"], abs=0.01, rel=1e-3)
+        assert row["torch_e_trans"] == pytest.approx(evals[row["set"]]["e_trans"], abs=0.01, rel=1e-3)
         assert abs(row["delta_e_scale"]) <= 0.05 and abs(row["delta_e_trans"]) <= 0.05
 
 

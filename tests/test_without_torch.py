@@ -58,6 +58,12 @@ def test_estimate_finds_a_known_shift_without_torch(tmp_path):
     assert est["model"] == "resnet4-t2s2-large@ort-fp32+lk"
     np.testing.assert_allclose([est["tx_px"], est["ty_px"], est["s"]], [-3.0, -6.0, 0.0], atol=0.1)
     assert est["confidence"] > 0.5
+    # the networks alone: the default cascade, every member from its shipped graph
+    res = _prgflow_without_torch(["estimate", "a.png", "b.png", "--no-refine", "--json", "-"], tmp_path)
+    assert res.returncode == 0, res.stderr
+    est = json.loads(res.stdout[res.stdout.index("{"):])
+    assert est["model"] == "resnet4-t2s2-large~vanilla4-t2s2-large-gamma2~vanilla4-t2s2-small-half-gamma2@ort-fp32"
+    np.testing.assert_allclose([est["tx_px"], est["ty_px"]], [-3.0, -6.0], atol=1.5)
 
 
 @pytest.mark.parametrize("args", [["train", "configs/examples/resnet4-t2s2-small-debian-photos.yaml"],

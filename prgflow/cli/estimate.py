@@ -7,7 +7,8 @@ import os
 
 from prgflow.cli.options import STDOUT, add_json_option, write_json_result
 from prgflow.errors import InputError
-from prgflow.estimation_images import DEFAULT_MODEL, FIT_MODES, estimate_images
+from prgflow.estimation_images import FIT_MODES, estimate_images
+from prgflow.estimators.registry import DEFAULT_ESTIMATOR, DEFAULT_NETWORK
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -22,15 +23,17 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("image1")
     p.add_argument("image2")
-    p.add_argument("--model", default=DEFAULT_MODEL,
-                   help=f"estimator name (default {DEFAULT_MODEL}: the shipped network from its ONNX graph; a shipped name alone is "
+    p.add_argument("--model", default=None,
+                   help=f"estimator name (default {DEFAULT_ESTIMATOR}, the shipped network from its ONNX graph, refined; "
+                        f"with --no-refine the cascade {DEFAULT_NETWORK}; NAME+lk is refined, a shipped name alone is "
                         "the PyTorch network; a run folder, .safetensors or a classical baseline work too)")
     p.add_argument("--fit", choices=FIT_MODES, default="crop")
     p.add_argument("--device", default=None,
                    help="cpu, cuda, cuda:N or mps: run the PyTorch network there (default: the shipped graph on the CPU)")
     p.add_argument("--refine", action=argparse.BooleanOptionalAction, default=True,
                    help="polish the network's estimate with Lucas-Kanade and a global ZNCC search (the default "
-                        "estimator, docs/refinement.md); --no-refine gives the network alone")
+                        "estimator, docs/refinement.md); --no-refine gives the networks alone (a named --model "
+                        "as given)")
     p.add_argument("--presmooth", action=argparse.BooleanOptionalAction, default=True,
                    help="let the network blur a noisy pair a little first, by the pair's measured noise (the "
                         "default, docs/robustness.md); --no-presmooth feeds it the patches as given")

@@ -18,7 +18,7 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-KINDS = ("classical", "network", "refined", "runtime", "oracle")
+KINDS = ("classical", "network", "cascade", "refined", "runtime", "oracle")
 
 
 @dataclass(frozen=True)

@@ -18,6 +18,9 @@ tag)::
                               (prgflow.deploy.runtimes: torch, ort-fp32, ort-int8, openvino-fp32, ...),
                               kind "runtime"; a shipped model that ships its ONNX graph runs as
                               NET@ort-fp32 from that graph (prgflow.shipped: no PyTorch, no export)
+    FINE~COARSE[~...][@RUNTIME]  a cascade of networks (prgflow.estimators.cascade): FINE alone where it
+                              aligns, else each COARSE first and FINE on the resampled pair; @RUNTIME
+                              runs every member under RUNTIME; kind "cascade" (+lk refines it)
 
 A plain name is never an architecture: ``resnet4-t2s2-large`` is the shipped
 model, ``arch:resnet4-t2s2-large`` the untrained network of that shape.  Old
@@ -26,7 +29,7 @@ weights name can collide with) means ``arch:ARCH:SIZE:WARPS[:half]`` here; the
 deploy commands (:func:`prgflow.estimators.deploy_model.load_model`) also still read a
 plain architecture name that no shipped model has as ``arch:NAME``.  Names are
 checked in this order: the fixed words (baselines, px4flow, oracle), ``+lk``,
-``@RUNTIME``, ``arch:``, shipped weights, paths, the colon spelling.  An
+``~`` (a cascade), ``@RUNTIME``, ``arch:``, shipped weights, paths, the colon spelling.  An
 unknown name is a :class:`~prgflow.errors.RegistryError` listing close matches.
 
 Every result is a :class:`~prgflow.estimators.protocol.PairEstimator`
@@ -45,10 +48,15 @@ from prgflow.errors import RegistryError
 from prgflow.estimators.protocol import KINDS
 
 REFINE_SUFFIX = "+lk"  # as prgflow.refinement.hybrid.REFINE_SUFFIX
+CASCADE_SEP = "~"  # as prgflow.estimators.cascade.CASCADE_SEP
 # The default estimator of prgflow fly / estimate / odometry / stream: the shipped ResNet4 large network, run from
 # its shipped ONNX graph under ONNX Runtime (no PyTorch needed: prgflow.shipped), refined by Lucas-Kanade with the
 # global ZNCC search (prgflow.refinement). "resnet4-t2s2-large" alone is the PyTorch network.
 DEFAULT_ESTIMATOR = "resnet4-t2s2-large@ort-fp32+lk"
+# The default network alone (prgflow estimate --no-refine, estimate_images(refine=False)): ResNet4 large where it
+# aligns, else the two gamma2-trained networks first (docs/robustness.md: large motion). The refined default keeps
+# the plain network as its start: the refinement's own global search does the cascade's job there.
+DEFAULT_NETWORK = "resnet4-t2s2-large~vanilla4-t2s2-large-gamma2~vanilla4-t2s2-small-half-gamma2@ort-fp32"
 RUNTIME_SEP = "@"
 ARCH_PREFIX = "arch:"
 FIXED = ("px4flow", "oracle")  # besides the classical baselines
@@ -104,6 +112,8 @@ def _build(name: str, opts: dict):
         return OracleEstimator(opts["log"])
     if name.endswith(REFINE_SUFFIX) and not os.path.exists(name):
         return _refined(name, opts)
+    if CASCADE_SEP in name and not os.path.exists(name):
+        return _cascade(name, opts)
     net, sep, runtime = name.rpartition(RUNTIME_SEP)
     if sep and not os.path.exists(name):
         return _runtime(name, net, runtime, opts)
@@ -123,6 +133,31 @@ def _refined(name: str, opts: dict):
         raise RegistryError(f"cannot refine {inner_name!r}: refine a classical baseline, a network or NET@RUNTIME")
     cfg = opts["refine_config"] or HybridConfig()
     return RefinedPairEstimator(inner, refined_card(name, inner.card, cfg), cfg)
+
+
+def _cascade(name: str, opts: dict):
+    from prgflow.estimators.cascade import CascadeConfig, CascadeEstimator, cascade_card
+
+    body, sep, runtime = name.rpartition(RUNTIME_SEP)
+    if not sep or CASCADE_SEP in runtime:
+        body, runtime = name, ""
+    members = [m.strip() for m in body.split(CASCADE_SEP)]
+    if len(members) < 2 or not all(members):
+        raise RegistryError(f"{name!r}: a cascade is FINE{CASCADE_SEP}COARSE[{CASCADE_SEP}COARSE...][@RUNTIME], "
+                            "two or more network names")
+    built = []
+    for member in members:
+        full = f"{member}{RUNTIME_SEP}{runtime}" if runtime else member
+        try:
+            est = _build(full, opts)
+        except RegistryError as err:
+            raise RegistryError(f"{name!r}: member {member!r}: {err}") from None
+        if est.card.kind not in ("network", "runtime"):
+            raise RegistryError(f"{name!r}: member {member!r} is a {est.card.kind} estimator; a cascade is made of "
+                                "networks (a shipped name, a path or arch:...)")
+        built.append(est)
+    cfg = CascadeConfig()
+    return CascadeEstimator(built[0], tuple(built[1:]), cascade_card(name, built[0].card, tuple(c.card for c in built[1:]), cfg), cfg)
 
 
 def _runtime(name: str, net_name: str, runtime: str, opts: dict):
@@ -243,6 +278,10 @@ def prerequisites(name: str) -> tuple[tuple[str, ...], tuple[str, ...]]:
 
     needs = ("log",) if name == "oracle" else ()
     inner = name[: -len(REFINE_SUFFIX)] if name.endswith(REFINE_SUFFIX) else name
+    if CASCADE_SEP in inner:
+        body, sep, runtime = inner.rpartition(RUNTIME_SEP)
+        members = [f"{m}{sep}{runtime}" for m in _members(inner)] if sep else inner.split(CASCADE_SEP)
+        return needs, tuple(dict.fromkeys(r for m in members for r in prerequisites(m)[1]))
     net, sep, runtime = inner.rpartition(RUNTIME_SEP)
     if not sep:
         return needs, (("torch",) if kind_of(inner) == "network" else ())
@@ -255,6 +294,8 @@ def kind_of(name: str) -> str:
     """The kind a listed-form name resolves to, from the name alone (nothing is built)."""
     if name.endswith(REFINE_SUFFIX):
         return "refined"
+    if CASCADE_SEP in name:
+        return "cascade"
     if RUNTIME_SEP in name:
         return "runtime"
     if name == "oracle":
@@ -271,7 +312,8 @@ def list_estimators(pattern: str = "*", kind: str | None = None) -> list[str]:
     ``oracle``, the shipped networks, every baseline, px4flow and network ``+lk``, then
     every shipped network under every runtime (``NET@RUNTIME``; runtimes whose
     optional package is missing are listed too: their card's ``requires``
-    says what they need).  Paths and ``arch:`` names are open-ended and not
+    says what they need), then the default cascade :data:`DEFAULT_NETWORK` alone and
+    refined.  Paths, ``arch:`` names and other cascades are open-ended and not
     listed.
     """
     if kind is not None and kind not in KINDS:
@@ -280,8 +322,15 @@ def list_estimators(pattern: str = "*", kind: str | None = None) -> list[str]:
 
     base, nets = _baseline_names(), _shipped_names()
     names = [*base, *FIXED, *nets, *(n + REFINE_SUFFIX for n in (*base, "px4flow", *nets)),
-             *(f"{n}{RUNTIME_SEP}{r}" for n in nets for r in runtime_names())]
+             *(f"{n}{RUNTIME_SEP}{r}" for n in nets for r in runtime_names()),
+             *((DEFAULT_NETWORK, DEFAULT_NETWORK + REFINE_SUFFIX) if all(m in nets for m in _members(DEFAULT_NETWORK)) else ())]
     return [n for n in names if fnmatch.fnmatchcase(n, pattern) and (kind is None or kind_of(n) == kind)]
+
+
+def _members(cascade: str) -> list[str]:
+    """The member networks of a cascade name, without its ``@RUNTIME``."""
+    body = cascade.rpartition(RUNTIME_SEP)[0] or cascade
+    return body.split(CASCADE_SEP)
 
 
 def one_pair_estimator(name: str, **options):

@@ -86,5 +86,5 @@ def build_flow_estimator(name: str, log: FlightLog | None = None, threads: int =
     kind = est.card.kind
     if kind == "oracle":
         return est.inner  # GroundTruthOracle: estimate_pairs on PatchPairs
-    inner = est if kind == "runtime" else est.inner
+    inner = est if kind in ("runtime", "cascade") else est.inner
     return PatchEstimator(inner, name, batched=est.batched_inner, estimates_zoom=est.card.estimates_zoom)

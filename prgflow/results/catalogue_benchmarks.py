@@ -6,7 +6,7 @@ where it differs, ``note`` says how and why.
 
 from __future__ import annotations
 
-from prgflow.estimators.registry import DEFAULT_ESTIMATOR
+from prgflow.estimators.registry import DEFAULT_ESTIMATOR, DEFAULT_NETWORK
 from prgflow.results.entry import Command, Entry, PythonCall, prgflow, results
 from prgflow.results.registry import register
 
@@ -15,6 +15,7 @@ ROBUST = DEFAULT_ESTIMATOR  # the robustness claim is the default estimator's (t
 PAPER_TABLES = ("DiffWarping", "DiffInputs", "DiffLossFunc", "DiffCompression", "DiffArchLarge", "DiffArchSmall", "TradMethods")
 EXPERIMENTS = ("experiments {table} --budget-steps {steps} --batch-size {batch} --lr 0.0005 --schedule cosine --eval-pairs {pairs} "
                "--source embedded:train+procedural --threads 1 --runs-dir {runs} --out {results}")
+CASCADE_WEIGHTS = ("resnet4-t2s2-large", "vanilla4-t2s2-large-gamma2", "vanilla4-t2s2-small-half-gamma2")
 REFINEMENT_METHODS = "identity,fft,surf,orb,fast,brisk,harris,ecc,resnet4-t2s2-large,resnet4-t2s2-large+lk,fft+lk"
 
 
@@ -97,6 +98,30 @@ register(
         source="docs/results/robustness/robustness.md, docs/results/robustness/sweep.md (headers), docs/robustness.md",
         note="--fresh: the benchmark's own row cache (its --json) does not know the weights, so a rerun after "
              "new weights must not reuse it",
+    ),
+    Entry(
+        name="default-network", kind="benchmark",
+        summary="the default network alone (the cascade DEFAULT_NETWORK) on every test set, clean, DA and camera "
+                "noise, 1000 pairs a set; then beside its fine member alone on the validation photographs "
+                "(debian-photos:val), 1000 pairs a set",
+        outputs=results("robustness/default_network.json", "robustness/default_network.md",
+                        "robustness/default_network_val.json", "robustness/default_network_val.md"),
+        steps=(prgflow(f"bench robustness --n 1000 --baselines '' --estimators {DEFAULT_NETWORK} --camera-noise "
+                       f"--fresh --json {R}/robustness/default_network.json --md {R}/robustness/default_network.md"),
+               prgflow(f"bench robustness --source debian-photos:val --n 1000 --baselines '' --estimators "
+                       f"resnet4-t2s2-large@ort-fp32 {DEFAULT_NETWORK} "
+                       f"--sets gamma1-clean,gamma1-da,gamma2-clean,gamma2-da,flight-clean,flight-da --fresh "
+                       f"--json {R}/robustness/default_network_val.json --md {R}/robustness/default_network_val.md")),
+        quick=(prgflow(f"bench robustness --n 2 --baselines '' --estimators {DEFAULT_NETWORK} --sets gamma2-clean "
+                       f"--camera-noise --fresh --json {R}/robustness/default_network.json "
+                       f"--md {R}/robustness/default_network.md"),
+               prgflow(f"bench robustness --source embedded:train --n 2 --baselines '' --estimators "
+                       f"resnet4-t2s2-large@ort-fp32 {DEFAULT_NETWORK} --sets gamma2-clean --fresh "
+                       f"--json {R}/robustness/default_network_val.json --md {R}/robustness/default_network_val.md")),
+        weights=CASCADE_WEIGHTS, minutes=25,
+        source="docs/robustness.md (\"The default network alone\")",
+        note="the validation step needs the validation photographs (docs/data.md: the debian-photos source); the "
+             "quick variant uses the embedded training photographs instead",
     ),
     Entry(
         name="presmooth-validation", kind="benchmark",
