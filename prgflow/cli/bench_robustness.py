@@ -54,6 +54,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--no-presmooth", action="store_true",
                    help="feed trained networks the patches as given (default: noisy pairs are blurred first, "
                         "prgflow.estimators.presmooth)")
+    p.add_argument("--no-denoise", action="store_true",
+                   help="let refined estimators align noisy pairs as given (default: denoised first, "
+                        "prgflow.refinement.denoise)")
     p.add_argument("--md", metavar="PATH", default="", help="the tables as Markdown")
     p.add_argument("--plot", metavar="PATH", default="", help="PNG: failure rate against severity, one line per method")
     p.add_argument("--fresh", action="store_true", help="ignore the rows already in --json")
@@ -84,6 +87,7 @@ def build_config(args: argparse.Namespace):
         methods=tuple(_split(args.baselines) + _split(args.estimators)), sets=tuple(_split(args.sets)),
         severities=_severities(args.severity), camera_noise=args.camera_noise, n=args.n, source=args.source,
         seed=args.seed, threshold_px=args.fail_px, basin_px=args.basin_px, presmooth=not args.no_presmooth,
+        denoise=not args.no_denoise,
     )
     if not cfg.sets:
         raise InputError("--sets is empty; give e.g. gamma1-clean,gamma1-da")
@@ -272,6 +276,8 @@ def report_markdown(rows: list[dict], doc: dict, cfg, plot: str = "") -> str:
         "Trained networks: " + ("noisy pairs pre-smoothed (prgflow.estimators.presmooth)." if cfg.presmooth
                                 else "fed the patches as given (--no-presmooth)."),
     ]
+    if not cfg.denoise:
+        lines[-1] += "  Refined estimators: every pair aligned as given (--no-denoise)."
     if "basin_curve" in doc:
         lines += ["", "Lucas-Kanade basin, measured now (starts r px off the truth in zoom and in translation, share "
                       f"ending within {t} px per component): "

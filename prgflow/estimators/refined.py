@@ -70,11 +70,12 @@ class RefinedPairEstimator:
 
 
 def refined_card(name: str, inner: EstimatorCard, config) -> EstimatorCard:
-    from prgflow.refinement.hybrid import describe_channel, describe_rescue
+    from prgflow.refinement.hybrid import describe_channel, describe_denoising, describe_rescue
 
     lk = config.lk
     what = (f"{inner.description}; refined by inverse-compositional Lucas-Kanade on the pseudo-similarity "
-            f"(pyramid of {lk.levels}, Huber weights, gain/bias projected out) on {describe_channel(config)}; "
+            f"(pyramid of {lk.levels}, Huber weights, gain/bias projected out) on {describe_channel(config)}, "
+            f"{describe_denoising(config)}; "
             f"{describe_rescue(config)} below ZNCC {config.accept_zncc}")
     return EstimatorCard(name, "refined", what, parts=(*inner.parts, "lucas-kanade"), resolution=128, grey=False,
                          trained=inner.trained, presmooth=inner.presmooth, blank=inner.blank, requires=inner.requires)

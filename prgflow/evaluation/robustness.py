@@ -256,11 +256,13 @@ class RobustnessConfig:
     threshold_px: float = COMPONENT_THRESHOLD_PX
     basin_px: float = BASIN_PX
     presmooth: bool = True  # trained networks blur noisy pairs first (prgflow.estimators.presmooth)
+    denoise: bool = True  # refined estimators align noisy pairs on denoised patches (prgflow.refinement.denoise)
 
     def fingerprint(self) -> dict:
         """What a cached row depends on besides its method and condition."""
         return {"version": ROBUSTNESS_VERSION, "n": self.n, "source": self.source, "seed": self.seed,
-                "threshold_px": self.threshold_px, "basin_px": self.basin_px, "presmooth": self.presmooth}
+                "threshold_px": self.threshold_px, "basin_px": self.basin_px, "presmooth": self.presmooth,
+                "denoise": self.denoise}
 
 
 def set_names() -> tuple[str, ...]:
@@ -323,16 +325,19 @@ def check_methods(methods: Iterable[str], option: str = "--estimators") -> tuple
 Predictor = Callable[[str, FrozenSet], tuple[np.ndarray, float, float]]
 
 
-def predict_frozen(method: str, fs: FrozenSet, presmooth: bool = True) -> tuple[np.ndarray, float, float]:
+def predict_frozen(method: str, fs: FrozenSet, presmooth: bool = True, denoise: bool = True) -> tuple[np.ndarray, float, float]:
     """Predictions ``[N, 3]``, CPU and wall ms per pair of one method, one thread, one pair a call
     (:func:`prgflow.evaluation.evaluate.predict`: networks and ``NAME+lk`` included).  Each method gets the
     set's own pixels (RGB, or grey under camera noise) by its kind's rule: the classical methods convert
     them to luma, the networks get the set's luma, a refinement aligns on max(R, G, B).  ``presmooth``:
-    :func:`~prgflow.estimators.create_estimator`'s."""
+    :func:`~prgflow.estimators.create_estimator`'s; ``denoise=False``: a refined method aligns every pair as given
+    (:class:`~prgflow.refinement.HybridConfig` ``denoise=None``)."""
     from prgflow.estimators import create_estimator
     from prgflow.evaluation.evaluate import predict
+    from prgflow.refinement import HybridConfig
 
-    p = predict(create_estimator(method, presmooth=presmooth), fs, one_pair_per_call=True)
+    refine_config = None if denoise else HybridConfig(denoise=None)
+    p = predict(create_estimator(method, presmooth=presmooth, refine_config=refine_config), fs, one_pair_per_call=True)
     return p.h, p.ms_per_pair, p.ms_wall_per_pair
 
 
@@ -385,7 +390,7 @@ def run_robustness(
     if cfg.n <= 0:
         raise InputError(f"--n must be positive, got {cfg.n}")
     if predict is None:
-        predict = lambda method, fs: predict_frozen(method, fs, cfg.presmooth)  # noqa: E731
+        predict = lambda method, fs: predict_frozen(method, fs, cfg.presmooth, cfg.denoise)  # noqa: E731
     cached = dict(cached or {})
     todo = [(c, m) for c, ms in _by_condition(jobs(cfg)) for m in _inners_first(ms) if f"{m}|{c.key}" not in cached]
     fs, preds, current = None, {}, None

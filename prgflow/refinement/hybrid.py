@@ -21,6 +21,9 @@ would yield better explainability and performance").  Per pair:
    range) or ended with a lower ZNCC than its own start keeps the start: the
    result is never worse, by the ZNCC, than the best start.
 
+A noisy pair (the paper's DA, not a flight frame) is aligned on its non-local-means denoised patches
+(:mod:`prgflow.refinement.denoise`); the ZNCC it reports is that of the patches as given.
+
 The patches are aligned on ``align_channel``: ``value``, the HSV value
 ``max(R, G, B)``, which a hue rotation and a saturation change leave as it is
 (the paper's DA rotates each image's hue by up to half the circle, which
@@ -43,6 +46,7 @@ import numpy as np
 from prgflow.baselines import BASELINES
 from prgflow.baselines.base import as_grey_patch
 from prgflow.errors import InputError
+from prgflow.refinement.denoise import Denoising, denoise_pairs
 from prgflow.refinement.lucas_kanade import LKConfig, LKResult, _Prepared, _refine_prepared, _score_prepared
 from prgflow.refinement.search import SearchConfig, search_starts
 
@@ -63,6 +67,9 @@ class HybridConfig:
     # ``accept_zncc``.  > 1 = always the full pyramid
     fine_start_zncc: float = 0.95
     fine_levels: int = 2
+    # noisy pairs are aligned on their non-local-means denoised patches (prgflow.refinement.denoise; None = never);
+    # the ZNCC an estimate reports is always that of the patches as given
+    denoise: Denoising | None = field(default_factory=Denoising)
 
 
 @dataclass(frozen=True)
@@ -95,11 +102,14 @@ class RefinedEstimator:
         v1, v2 = alignment_patches(p1, p2, self.config.align_channel, (g1, g2))
         h0 = self._inner_estimates(g1, g2)
         cfg = self.config
+        w1, w2, denoised = denoise_pairs(v1, v2, cfg.denoise) if cfg.denoise is not None else (v1, v2, None)
         out = np.full((len(g1), 3), np.nan)
         zn = np.full(len(g1), np.nan)
         src = np.empty(len(g1), dtype=object)
         for k in range(len(g1)):
-            out[k], zn[k], src[k] = self._refine_one(v1[k], v2[k], h0[k], cfg)
+            out[k], zn[k], src[k] = self._refine_one(w1[k], w2[k], h0[k], cfg)
+            if denoised is not None and denoised[k] and np.isfinite(out[k]).all():
+                zn[k] = _score_prepared(_Prepared(v1[k], v2[k], cfg.lk.blur_sigma), out[k])[0]  # as given
         return HybridEstimate(out, zn, src)
 
     def _refine_one(self, a: np.ndarray, b: np.ndarray, h0: np.ndarray, cfg: HybridConfig) -> tuple[np.ndarray, float, str]:
@@ -239,3 +249,10 @@ def describe_rescue(config: HybridConfig) -> str:
     if config.zoom_starts:
         parts.append("zoom starts " + ", ".join(f"{z:+g}" for z in config.zoom_starts))
     return "; ".join(parts) if parts else "no restarts"
+
+
+def describe_denoising(config: HybridConfig) -> str:
+    d = config.denoise
+    if d is None:
+        return "patches as given"
+    return f"pairs noisier than {d.start:g} grey levels denoised first (non-local means, h = {d.strength:g} x noise)"

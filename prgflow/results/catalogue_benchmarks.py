@@ -19,6 +19,25 @@ CASCADE_WEIGHTS = ("resnet4-t2s2-large", "vanilla4-t2s2-large-gamma2", "vanilla4
 REFINEMENT_METHODS = "identity,fft,surf,orb,fast,brisk,harris,ecc,resnet4-t2s2-large,resnet4-t2s2-large+lk,fft+lk"
 
 
+def validation_ab(name: str, summary: str, flag: str, stems: tuple[str, str], n: int, args: str, quick_args: str,
+                  minutes: float, source: str) -> Entry:
+    """An A/B on the validation photographs: one ``bench robustness`` run as is (``stems[0]``) and with ``flag``
+    (``stems[1]``); the quick variant runs on the embedded training photographs."""
+    def steps(src: str, count: int, estimators: str) -> tuple[Command, ...]:
+        return tuple(prgflow(f"bench robustness --source {src} --n {count} --baselines '' --estimators {estimators}"
+                             f"{option} --fresh --json {R}/robustness/{stem}.json --md {R}/robustness/{stem}.md")
+                     for option, stem in (("", stems[0]), (f" {flag}", stems[1])))
+
+    return Entry(
+        name=name, kind="benchmark", summary=summary,
+        outputs=results(*(f"robustness/{stem}.{ext}" for stem in stems for ext in ("json", "md"))),
+        steps=steps("debian-photos:val", n, args), quick=steps("embedded:train", 2, quick_args),
+        weights=("resnet4-t2s2-large",), minutes=minutes, source=source,
+        note="needs the validation photographs (docs/data.md: the debian-photos source); the quick variant "
+             "uses the embedded training photographs instead",
+    )
+
+
 def per_image(name: str, model: str, args: str, weights: tuple[str, ...]) -> Entry:
     def step(n: str) -> Command:
         return prgflow(f"eval {model} {args}{n} --per-image --json {R}/per_image/{name}.json", stdout=f"docs/results/per_image/{name}.txt")
@@ -123,27 +142,23 @@ register(
         note="the validation step needs the validation photographs (docs/data.md: the debian-photos source); the "
              "quick variant uses the embedded training photographs instead",
     ),
-    Entry(
-        name="presmooth-validation", kind="benchmark",
-        summary="the network alone with and without noise-adaptive pre-smoothing on the validation photographs "
-                "(debian-photos:val), 300 pairs a set, DA and camera noise at severity 0.5 / 1 / 1.5: what its "
-                "ramp was chosen on",
-        outputs=results("robustness/presmooth_val.json", "robustness/presmooth_val.md",
-                        "robustness/presmooth_val_raw.json", "robustness/presmooth_val_raw.md"),
-        steps=tuple(prgflow(f"bench robustness --source debian-photos:val --n 300 --baselines '' --estimators "
-                            f"resnet4-t2s2-large --sets gamma1-clean,gamma1-da,gamma2-clean,gamma2-da,flight-da "
-                            f"--camera-noise --severity 0.5,1,1.5{flag} --fresh --json {R}/robustness/{stem}.json "
-                            f"--md {R}/robustness/{stem}.md")
-                    for flag, stem in (("", "presmooth_val"), (" --no-presmooth", "presmooth_val_raw"))),
-        quick=tuple(prgflow(f"bench robustness --source embedded:train --n 2 --baselines '' --estimators "
-                            f"resnet4-t2s2-large --sets gamma1-clean,gamma1-da --severity 1{flag} --fresh "
-                            f"--json {R}/robustness/{stem}.json --md {R}/robustness/{stem}.md")
-                    for flag, stem in (("", "presmooth_val"), (" --no-presmooth", "presmooth_val_raw"))),
-        weights=("resnet4-t2s2-large",), minutes=5,
-        source="docs/robustness.md",
-        note="needs the validation photographs (docs/data.md: the debian-photos source); the quick variant "
-             "uses the embedded training photographs instead",
-    ),
+    validation_ab(
+        "denoise-validation",
+        "the default estimator with and without the refinement's noise-adaptive denoising on the validation "
+        "photographs (debian-photos:val), 1000 DA pairs a set: what its setting was chosen on",
+        "--no-denoise", ("denoise_val", "denoise_val_off"), n=1000,
+        args=f"{ROBUST} --sets gamma1-da,gamma2-da,flight-da", quick_args=f"{ROBUST} --sets gamma1-da",
+        minutes=15, source="docs/refinement.md (denoise.py)"),
+    validation_ab(
+        "presmooth-validation",
+        "the network alone with and without noise-adaptive pre-smoothing on the validation photographs "
+        "(debian-photos:val), 300 pairs a set, DA and camera noise at severity 0.5 / 1 / 1.5: what its ramp was "
+        "chosen on",
+        "--no-presmooth", ("presmooth_val", "presmooth_val_raw"), n=300,
+        args="resnet4-t2s2-large --sets gamma1-clean,gamma1-da,gamma2-clean,gamma2-da,flight-da --camera-noise "
+             "--severity 0.5,1,1.5",
+        quick_args="resnet4-t2s2-large --sets gamma1-clean,gamma1-da --severity 1", minutes=5,
+        source="docs/robustness.md"),
     Entry(
         name="confidence", kind="benchmark",
         summary="confidence calibration (the shipped coefficients) and its reliability plot, 300 pairs a set",
