@@ -144,8 +144,17 @@ PINNED = {
 def test_pinned_numbers_of_prgflow_eval(key) -> None:
     name, set_name, n = key
     e_scale, e_trans, fail, share = PINNED[key]
-    # the networks as trained: pre-smoothing (tests/test_presmooth.py) came after these were recorded
-    (row,) = evaluate_named_model(name, sets=(set_name,), n=n, presmooth=False)
+    # the networks as trained, and the refinement without its denoising: pre-smoothing (tests/test_presmooth.py) and
+    # the denoising (tests/test_denoise.py) came after these were recorded
+    if name.endswith("+lk"):
+        from prgflow.estimators import create_estimator
+        from prgflow.evaluation.evaluate import evaluate
+        from prgflow.refinement import HybridConfig
+
+        est = create_estimator(name, presmooth=False, refine_config=HybridConfig(denoise=None))
+        (row,) = [r.as_dict() for r in evaluate(est, (set_name,), n=n)]
+    else:
+        (row,) = evaluate_named_model(name, sets=(set_name,), n=n, presmooth=False)
     assert row["e_scale"] == pytest.approx(e_scale, rel=1e-9, abs=1e-12)
     assert row["e_trans"] == pytest.approx(e_trans, rel=1e-9, abs=1e-12)
     assert row["failure_rate"] == fail and row.get("start_share") == share
