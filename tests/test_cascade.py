@@ -120,6 +120,17 @@ def test_a_bad_cascade_name_is_one_clear_error(name, match):
     assert "\n" not in str(err.value)
 
 
+def test_a_member_that_is_no_network_is_refused_before_any_member_loads(monkeypatch):
+    import prgflow.estimators.network as network
+
+    def no_loading(*args, **kwargs):
+        raise AssertionError("a member was loaded before the names were checked")
+
+    monkeypatch.setattr(network, "pretrained_network", no_loading)
+    with pytest.raises(RegistryError, match="member 'orb' is a classical estimator"):
+        create_estimator("resnet4-t2s2-large~orb")
+
+
 def test_on_large_motion_the_default_network_beats_its_fine_member():
     from prgflow.data.frozen import frozen_set
 

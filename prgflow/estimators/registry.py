@@ -145,6 +145,10 @@ def _cascade(name: str, opts: dict):
     if len(members) < 2 or not all(members):
         raise RegistryError(f"{name!r}: a cascade is FINE{CASCADE_SEP}COARSE[{CASCADE_SEP}COARSE...][@RUNTIME], "
                             "two or more network names")
+    for member in members:  # every name checked before any member loads (a network may need an extra)
+        if kind_of(member) not in ("network", "runtime"):
+            raise RegistryError(f"{name!r}: member {member!r} is a {kind_of(member)} estimator; a cascade is made of "
+                                "networks (a shipped name, a path or arch:...)")
     built = []
     for member in members:
         full = f"{member}{RUNTIME_SEP}{runtime}" if runtime else member
