@@ -1,7 +1,8 @@
 """The one evaluation (prgflow.evaluation.evaluate): known truth, the per-kind input rules, and pinned numbers.
 
 The pinned numbers were recorded from the loops ``evaluate`` replaced (``prgflow eval`` before the
-change, the same values bit for bit after it): a change that moves them fails here.
+change, the same values bit for bit after it, on one host; other instruction sets move them in the last digits): a
+change that moves them fails here.
 """
 
 from __future__ import annotations
@@ -155,6 +156,8 @@ def test_pinned_numbers_of_prgflow_eval(key) -> None:
         (row,) = [r.as_dict() for r in evaluate(est, (set_name,), n=n)]
     else:
         (row,) = evaluate_named_model(name, sets=(set_name,), n=n, presmooth=False)
-    assert row["e_scale"] == pytest.approx(e_scale, rel=1e-9, abs=1e-12)
-    assert row["e_trans"] == pytest.approx(e_trans, rel=1e-9, abs=1e-12)
+    # float32 convolutions differ in their last bits between instruction sets (AVX2 against AVX-512 moved these
+    # medians by up to 1.5e-5 relative); a change of method moves them by far more
+    assert row["e_scale"] == pytest.approx(e_scale, rel=1e-4)
+    assert row["e_trans"] == pytest.approx(e_trans, rel=1e-4)
     assert row["failure_rate"] == fail and row.get("start_share") == share
