@@ -188,7 +188,7 @@ def test_every_fp32_runtime_agrees_with_torch(tmp_path):
     x = network_input(*_frozen_inputs(4))
     cfg = RuntimeConfig(workdir=str(tmp_path))
     ref = RUNTIMES.get("torch")(model, cfg)(x)
-    for name in ("ort-fp32", "ort-fp32-gridsample"):
+    for name in ("ort-fp32", "ort-fp32-gridsample", "ort-fp32-nchwc"):
         assert np.abs(RUNTIMES.get(name)(model, cfg)(x) - ref).max() < 1e-4, name
     with pytest.raises(InputError):
         RUNTIMES.get("torch")(model, cfg)(x[:, :, :64])

@@ -259,6 +259,21 @@ def test_a_failed_entry_is_one_line_and_stops_the_run_unless_keep_going(tmp_path
     assert "bad" not in load_manifest(root)
 
 
+def test_an_entry_measured_on_another_kind_of_host_is_skipped_with_its_reason(tmp_path, monkeypatch):
+    root = fake_repo(tmp_path)
+    cfg = RunConfig(root=root, out=root, work=os.path.join(root, "prgflow-out", "report"))
+    here = dataclasses.replace(cheap("here", "1"), host=("avx2", "!avx512f"))
+    there = dataclasses.replace(cheap("there", "2"), host=("avx512f", "!avx512_vnni"))
+    monkeypatch.setattr(runner, "cpu_flags", lambda: {"avx2", "fma"})
+    lines: list[str] = []
+    outcomes = run_entries([there, here], cfg, say=lines.append)
+    assert [(o.entry, o.state) for o in outcomes] == [("there", "skipped"), ("here", "done")]
+    assert "with avx512f, without avx512_vnni; this one is not" in lines[0] and "\n" not in lines[0]
+    assert not os.path.exists(os.path.join(root, "docs", "results", "there.txt"))
+    quick = dataclasses.replace(cfg, quick=True, out=os.path.join(root, "prgflow-out", "quick"))
+    assert [o.state for o in run_entries([there], quick, say=lambda line: None)] == ["done"]  # a quick run proves steps
+
+
 def test_quick_mode_runs_a_subset(tmp_path, capsys):
     """A representative subset of cheap entries: an evaluation captured from stdout, a benchmark, a library plot."""
     out = tmp_path / "quick"

@@ -66,6 +66,26 @@ RUNTIMES.add("ort-fp32", _ort_fp32("ort-fp32", "separable"))
 RUNTIMES.add("ort-fp32-gridsample", _ort_fp32("ort-fp32-gridsample", "gridsample"))
 
 
+@RUNTIMES.register("ort-fp32-nchwc")
+def ort_fp32_nchwc(model: LoadedModel, cfg: RuntimeConfig) -> Runner:
+    """The lean graph with its convolutions' channels zero-padded to this CPU's blocked layout
+    (:mod:`prgflow.deploy.channel_padding`): the same outputs, ONNX Runtime's NCHWc kernels for every layer."""
+    ort = require("onnxruntime", "the ort-fp32-nchwc runtime", DeployError)
+    require("onnx", "the ort-fp32-nchwc runtime", DeployError)
+    from prgflow.deploy.channel_padding import nchwc_block, pad_onnx_file
+    from prgflow.deploy.speed import cpu_flags
+
+    block, src = nchwc_block(cpu_flags()), fp32_onnx(model, cfg)
+    if not block:
+        return ort_runner("ort-fp32-nchwc", src, cfg, f"onnxruntime {ort.__version__}, fp32, lean graph (no NCHWc "
+                                                       "block on this CPU: nothing padded)")
+    path = os.path.join(workdir(cfg), f"{model.name}.fp32.nchwc{block}.onnx")
+    padded = pad_onnx_file(src, path, block) if not os.path.exists(path) else None
+    count = "" if padded is None else f", {padded} convolutions widened"
+    return ort_runner("ort-fp32-nchwc", path, cfg,
+                      f"onnxruntime {ort.__version__}, fp32, lean graph, channels padded to multiples of {block}{count}")
+
+
 def int8_onnx(model: LoadedModel, cfg: RuntimeConfig, name: str = "ort-int8", **qcfg_kwargs) -> tuple[str, str]:
     """``(path, description)`` of the model quantised by ONNX Runtime (QDQ unless ``quant_format`` says otherwise)."""
     from prgflow.deploy.quantize import QuantConfig, quantize_model

@@ -18,7 +18,8 @@ ARCHS = ("vanilla", "resnet", "squeezenet", "mobilenet", "shufflenet")
 
 
 def speed(name: str, stem: str, models: str, runtimes: str, rest: str, quick_models: str, weights: tuple[str, ...],
-          minutes: float, csv: bool = True, extras: tuple[str, ...] = ONNX, note: str = "", quick_rest: str = "") -> Entry:
+          minutes: float, csv: bool = True, extras: tuple[str, ...] = ONNX, note: str = "", quick_rest: str = "",
+          host: tuple[str, ...] = ()) -> Entry:
     files = f"--json {R}/{stem}.json" + (f" --csv {R}/{stem}.csv" if csv else "") + f" --markdown {R}/{stem}.md"
     return Entry(
         name=name, kind="benchmark",
@@ -27,7 +28,7 @@ def speed(name: str, stem: str, models: str, runtimes: str, rest: str, quick_mod
         steps=(prgflow(f"bench speed --models '{models}' --runtimes {runtimes} {rest} {files}"),),
         quick=(prgflow(f"bench speed --models '{quick_models}' --runtimes {runtimes} {QUICK_SPEED} --baselines orb,fft "
                        f"{quick_rest}{files}"),),
-        weights=weights, extras=extras, minutes=minutes, source="docs/deployment.md", note=note,
+        weights=weights, extras=extras, minutes=minutes, source="docs/deployment.md", note=note, host=host,
     )
 
 
@@ -67,6 +68,7 @@ def export_capture(name: str, stem: str, models: tuple[str, ...], fmt: str, quic
 
 
 SMALL_HALF, RESNET_L, VANILLA_L, RESNET_S = "vanilla4-t2s2-small-half", "resnet4-t2s2-large", "vanilla4-t2s2-large", "resnet4-t2s2-small"
+PS1_HALF = "vanilla1-ps1-small-half"
 TARGETS = f"{SMALL_HALF};vanilla:small:PSx1:half;{RESNET_L};{VANILLA_L}"
 
 register(
@@ -86,7 +88,13 @@ register(
     speed("speed-avx2-pipeline", "speed_avx2_pipeline", TARGETS, "ort-fp32",
           "--threads 1 --batches 1 --repeats 11 --baselines orb,fft --pipeline", SMALL_HALF, (SMALL_HALF, RESNET_L, VANILLA_L),
           10, csv=False, note="--pipeline also flies the circle with the default estimator (the shipped resnet4-t2s2-large+lk)",
-          quick_rest="--pipeline --pipeline-duration 1 "),
+          quick_rest="--pipeline --pipeline-duration 1 ", host=("avx2", "!avx512f")),
+    speed("speed-avx512-pipeline", "speed_avx512_pipeline", f"{TARGETS};{PS1_HALF}",
+          "ort-fp32,ort-fp32-nchwc,ort-int8,openvino-fp32,openvino-int8",
+          "--threads 1 --batches 1 --repeats 11 --baselines orb,fft --pipeline", SMALL_HALF,
+          (SMALL_HALF, PS1_HALF, RESNET_L, VANILLA_L), 15, csv=False, extras=ONNX + OPENVINO,
+          note="the real-time issue's host kind: AVX-512F without VNNI or AMX; --pipeline also flies the circle with "
+               "the default estimator", quick_rest="--pipeline --pipeline-duration 1 ", host=("avx512f", "!avx512_vnni")),
     speed("speed-targets", "speed_targets_int8warp", TARGETS, "ort-fp32,ort-int8,openvino-bf16,openvino-int8",
           "--threads 1,2 --batches 1 --repeats 11 --baselines orb,fft", SMALL_HALF, (SMALL_HALF, RESNET_L, VANILLA_L), 15,
           extras=ONNX + OPENVINO),

@@ -91,6 +91,9 @@ class Entry:
     edited: tuple[str, ...] = ()  # outputs whose committed version adds hand-written text the steps do not write
     source: str = ""  # where the command is stated
     note: str = ""
+    # CPU flags (/proc/cpuinfo names) the host of a speed result must have ("avx512f") or lack ("!avx512_vnni"):
+    # its files are that kind of host's numbers, so a report on any other host skips the entry (a quick run does not)
+    host: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         if self.kind not in KINDS:

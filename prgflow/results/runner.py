@@ -20,6 +20,7 @@ from dataclasses import dataclass
 from typing import Callable, Sequence
 
 from prgflow import optional
+from prgflow.deploy.speed import cpu_flags, machine_name
 from prgflow.io_utils import write_text_atomic
 from prgflow.results.entry import DISPLAY, Command, Copy, Entry, Layout, PythonCall, Step
 from prgflow.results.manifest import load_manifest, make_record, save_record, status, weights_file
@@ -79,6 +80,15 @@ def preflight(entry: Entry, cfg: RunConfig) -> str:
     if gone:
         return f"needs the shipped weights of {', '.join(gone)} (prgflow/pretrained/NAME/model.safetensors)"
     return ""
+
+
+def host_mismatch(entry: Entry, flags: set[str]) -> str:
+    """Why this host is not the kind ``entry.host`` measures ('' if it is), from the CPU's ``flags``."""
+    wrong = [f for f in entry.host if ((f[1:] in flags) if f.startswith("!") else (f not in flags))]
+    if not wrong:
+        return ""
+    wanted = ", ".join(f"without {f[1:]}" if f.startswith("!") else f"with {f}" for f in entry.host)
+    return f"its files are the numbers of a CPU {wanted}; this one is not ({machine_name()})"
 
 
 def _run(argv: list[str], cfg: RunConfig, log) -> subprocess.CompletedProcess:
@@ -157,6 +167,11 @@ def run_entries(entries: Sequence[Entry], cfg: RunConfig, say: Callable[[str], N
         if not cfg.fresh and status(entry, records.get(entry.name), cfg.out, cfg.root, cfg.quick).fresh:
             outcomes.append(Outcome(entry.name, "skipped", 0.0, "up to date"))
             say(f"{tag}: up to date, skipped")
+            continue
+        other_host = "" if cfg.quick else host_mismatch(entry, cpu_flags())
+        if other_host:
+            outcomes.append(Outcome(entry.name, "skipped", 0.0, other_host))
+            say(f"{tag}: skipped: {other_host}")
             continue
         cost = "" if cfg.quick else f" (about {format_minutes(entry.minutes)})"
         say(f"{tag}: running{cost}")
