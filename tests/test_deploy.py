@@ -254,6 +254,18 @@ def test_speed_rows_are_consistent(tmp_path):
         assert 0 < r["peak_fraction"] < 1.5  # a measured peak: a small network cannot beat it by much
 
 
+def test_a_baseline_timed_before_and_after_the_networks_is_the_mean_of_both():
+    from prgflow.deploy.speed import bracket
+
+    row = dict(kind="classical", model="orb", threads=1, batch=1, calls=10)
+    before = [dict(row, latency_ms=8.0, latency_p10_ms=7.5, latency_p90_ms=9.0, pairs_per_s=125.0)]
+    after = [dict(row, latency_ms=6.0, latency_p10_ms=5.0, latency_p90_ms=6.5, pairs_per_s=1e3 / 6)]
+    (r,) = bracket(before, after)
+    assert r["latency_ms"] == 7.0 and r["pairs_per_s"] == pytest.approx(1e3 / 7) and r["calls"] == 20
+    assert (r["latency_p10_ms"], r["latency_p90_ms"]) == (5.0, 9.0)
+    assert (r["latency_before_ms"], r["latency_after_ms"]) == (8.0, 6.0)
+
+
 def test_peak_fraction_from_known_flops_and_time():
     # 8.5 MFLOP a pair at 1.25 ms a pair (800 pairs/s) = 6.8 GFLOP/s, against a 68 GFLOP/s peak: 10 %
     assert peak_fraction(8.5e6, 1e3 / 1.25, 68.0) == pytest.approx(0.1)

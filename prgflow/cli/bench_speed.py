@@ -86,6 +86,9 @@ def run(args: argparse.Namespace) -> int:
         print(f"{r['model']:28} {r['runtime'][:14]:14} {r['isa']:6} {r['threads']:3d} {r['batch']:5d} {r['pairs_per_s']:9.0f} {xo} "
               f"{r['latency_ms']:8.3f} {r['latency_p10_ms']:7.3f}-{r['latency_p90_ms']:7.3f} {gf} {pct}")
     for r in rows:
+        if "latency_before_ms" in r:
+            print(f"{r['model']} at {r['threads']} thread(s): {r['latency_before_ms']:.3f} ms a pair before the networks, "
+                  f"{r['latency_after_ms']:.3f} after (its row: the mean)")
         if r.get("kind") == "pipeline":
             stages = ", ".join(f"{k} {v:.2f}" for k, v in r["seconds_per_frame_ms"].items())
             print(f"pipeline: {r['frames_per_s']:.1f} input frames/s ({r['notes']}); ms per input frame: {stages}")

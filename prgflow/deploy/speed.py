@@ -238,6 +238,7 @@ def run_speed(cfg: SpeedConfig) -> list[dict]:
     rows: list[dict] = []
     peaks = {t: sgemm_peak_gflops(resolve_threads(t)) for t in cfg.threads}
     ghz = cpu_ghz()
+    baselines_before = time_baselines(cfg, machine)  # and again after the networks: a drifting host shows
     for spec in cfg.models:
         model = load_model(spec)
         flops = count_flops(model.module, model.in_channels)
@@ -263,12 +264,26 @@ def run_speed(cfg: SpeedConfig) -> list[dict]:
                         notes=runner.notes,
                     ))
                     log.info("%s %s t=%d b=%d: %.0f pairs/s", model.name, rt, threads, b, pps)
-    rows += time_baselines(cfg, machine)
+    rows += bracket(baselines_before, time_baselines(cfg, machine))
     if cfg.isa_settings:
         rows += isa_rows(cfg, machine)
     if cfg.pipeline:
         rows.append(pipeline_row(machine, cfg.pipeline_duration))
     add_orb_ratios(rows)
+    return rows
+
+
+def bracket(before: list[dict], after: list[dict]) -> list[dict]:
+    """One row per baseline from its timings before and after the networks: the mean of the two medians (the ratios
+    to ORB compare every network with the host as it was across the run), the wider p10-p90 spread, and both
+    medians kept (``latency_before_ms``, ``latency_after_ms``) so that drift during the run is visible."""
+    rows = []
+    for b, a in zip(before, after):
+        ms = (b["latency_ms"] + a["latency_ms"]) / 2
+        rows.append({**a, "latency_ms": ms, "pairs_per_s": 1e3 / ms, "calls": b["calls"] + a["calls"],
+                     "latency_p10_ms": min(b["latency_p10_ms"], a["latency_p10_ms"]),
+                     "latency_p90_ms": max(b["latency_p90_ms"], a["latency_p90_ms"]),
+                     "latency_before_ms": b["latency_ms"], "latency_after_ms": a["latency_ms"]})
     return rows
 
 
@@ -338,6 +353,14 @@ def _isa_worker(job: dict) -> list[dict]:
     return out
 
 
+def _row_notes(r: dict) -> str:
+    if r.get("kind") == "pipeline":
+        return r.get("notes", "")
+    if "latency_before_ms" in r:
+        return f"{r['latency_before_ms']:.3f} ms before the networks, {r['latency_after_ms']:.3f} after"
+    return ""
+
+
 def _gflops(r: dict) -> str:
     return f"{r['achieved_gflops']:.1f} ({r['sgemm_peak_gflops']:.0f})" if "achieved_gflops" in r else "-"
 
@@ -355,7 +378,7 @@ SPEED_COLUMNS = (
     Col(lambda r: f"{r['x_orb']:.2f}" if isinstance(r.get("x_orb"), (int, float)) else "-", "x ORB"),
     Col(lambda r: f"{r['latency_ms']:.3f} ({r['latency_p10_ms']:.3f}-{r['latency_p90_ms']:.3f})", "latency ms (p10-p90)"),
     Col(_gflops, "GFLOP/s (SGEMM peak)"), Col(_peak_pct, "% peak"),
-    Col(lambda r: r.get("notes", "") if r.get("kind") == "pipeline" else "", "notes"),
+    Col(_row_notes, "notes"),
 )
 
 
