@@ -54,7 +54,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from prgflow.deploy.speed import SpeedConfig, machine_name, rows_to_csv, rows_to_markdown, run_speed
+    from prgflow.deploy.speed import SpeedConfig, machine_name, rows_to_csv, rows_to_markdown, run_speed, shown_name
     from prgflow.io_utils import write_text_atomic
 
     check_outputs(args, files=("json", "csv", "markdown", "sweeps"), dirs=("workdir",))
@@ -76,14 +76,14 @@ def run(args: argparse.Namespace) -> int:
     peaks = sorted({(r["threads"], r["sgemm_peak_gflops"]) for r in rows if "sgemm_peak_gflops" in r})
     if peaks:
         print("measured SGEMM peak (best of 5 1024^3 matmuls): " + ", ".join(f"{g:.1f} GFLOP/s on {t} thread(s)" for t, g in peaks))
-    print(f"{'model':28} {'runtime':14} {'isa':6} {'thr':>3} {'batch':>5} {'pairs/s':>9} {'x ORB':>6} {'lat ms':>8} "
+    print(f"{'model':34} {'runtime':14} {'isa':6} {'thr':>3} {'batch':>5} {'pairs/s':>9} {'x ORB':>6} {'lat ms':>8} "
           f"{'p10-p90 ms':>15} {'GFLOP/s':>8} {'%peak':>6}")
     for r in rows:
         gf = f"{r['achieved_gflops']:8.1f}" if "achieved_gflops" in r else f"{'-':>8}"
         pf = r.get("peak_fraction")
         pct = f"{100 * pf:6.1f}" if pf is not None and pf == pf else f"{'-':>6}"
         xo = f"{r['x_orb']:6.2f}" if "x_orb" in r else f"{'-':>6}"
-        print(f"{r['model']:28} {r['runtime'][:14]:14} {r['isa']:6} {r['threads']:3d} {r['batch']:5d} {r['pairs_per_s']:9.0f} {xo} "
+        print(f"{shown_name(r)[:34]:34} {r['runtime'][:14]:14} {r['isa']:6} {r['threads']:3d} {r['batch']:5d} {r['pairs_per_s']:9.0f} {xo} "
               f"{r['latency_ms']:8.3f} {r['latency_p10_ms']:7.3f}-{r['latency_p90_ms']:7.3f} {gf} {pct}")
     for r in rows:
         if "latency_before_ms" in r:

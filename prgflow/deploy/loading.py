@@ -23,6 +23,18 @@ class LoadedModel:
     pretrained: bool
     gamma: str | tuple[float, float, float] = "gamma1"  # the warp range it was trained on (prgflow.data.pairs.GAMMAS): int8 calibrates there
 
+    def file_stem(self) -> str:
+        """``NAME.WEIGHTS``: the name and the first 10 hex digits of the sha256 of its parameters and buffers, so
+        that a folder of exported graphs (``--workdir``) never serves one network's graph for another of the same
+        name (random weights against the shipped ones, or two checkpoints)."""
+        import hashlib
+
+        digest = hashlib.sha256()
+        for key, value in sorted(self.module.state_dict().items()):
+            digest.update(key.encode())
+            digest.update(value.detach().cpu().contiguous().numpy().tobytes())
+        return f"{self.name}.{digest.hexdigest()[:10]}"
+
 
 def randomize_zero_layers(model: nn.Module, seed: int = 0, std: float = 1e-3) -> nn.Module:
     """Re-draw parameters that are exactly zero (the identity-start heads) from N(0, std)."""

@@ -46,7 +46,7 @@ def torch_runtime(model: LoadedModel, cfg: RuntimeConfig) -> Runner:
 def fp32_onnx(model: LoadedModel, cfg: RuntimeConfig, warp: str = "separable") -> str:
     from prgflow.deploy.onnx_export import ExportConfig, export_onnx
 
-    path = os.path.join(workdir(cfg), f"{model.name}.fp32.{warp}.onnx")
+    path = os.path.join(workdir(cfg), f"{model.file_stem()}.fp32.{warp}.onnx")
     if not os.path.exists(path):
         export_onnx(model.module, path, model.in_channels, ExportConfig(dynamic_batch=True, warp=warp))
     return path
@@ -79,7 +79,7 @@ def ort_fp32_nchwc(model: LoadedModel, cfg: RuntimeConfig) -> Runner:
     if not block:
         return ort_runner("ort-fp32-nchwc", src, cfg, f"onnxruntime {ort.__version__}, fp32, lean graph (no NCHWc "
                                                        "block on this CPU: nothing padded)")
-    path = os.path.join(workdir(cfg), f"{model.name}.fp32.nchwc{block}.onnx")
+    path = os.path.join(workdir(cfg), f"{model.file_stem()}.fp32.nchwc{block}.onnx")
     padded = pad_onnx_file(src, path, block) if not os.path.exists(path) else None
     count = "" if padded is None else f", {padded} convolutions widened"
     return ort_runner("ort-fp32-nchwc", path, cfg,
@@ -92,7 +92,7 @@ def int8_onnx(model: LoadedModel, cfg: RuntimeConfig, name: str = "ort-int8", **
 
     qcfg = QuantConfig(source=cfg.calibration, gamma=model.gamma, n_pairs=cfg.calibration_pairs,
                        **({"quant_format": "qdq"} | qcfg_kwargs))
-    path = os.path.join(workdir(cfg), f"{model.name}.{name}.onnx")
+    path = os.path.join(workdir(cfg), f"{model.file_stem()}.{name}.onnx")
     if not os.path.exists(path):  # one quantisation per model and workdir
         quantize_model(fp32_onnx(model, cfg), model.in_channels, qcfg, path)
     return path, qcfg.describe()
@@ -133,7 +133,7 @@ def fp32_tflite(model: LoadedModel, cfg: RuntimeConfig) -> str:
     """Path of the model's float32 ``.tflite`` (static batch ``cfg.static_batch``), converted once per workdir."""
     from prgflow.deploy.tflite import convert_tflite
 
-    path = os.path.join(workdir(cfg), f"{model.name}.b{cfg.static_batch}.fp32.tflite")
+    path = os.path.join(workdir(cfg), f"{model.file_stem()}.b{cfg.static_batch}.fp32.tflite")
     if not os.path.exists(path):
         convert_tflite(model.module, path, model.in_channels, batch=cfg.static_batch)
     return path
@@ -152,7 +152,7 @@ def tflite_int8_runtime(model: LoadedModel, cfg: RuntimeConfig) -> Runner:
     from prgflow.deploy.quantize import QuantConfig, calibration_batches
     from prgflow.deploy.tflite import quantize_tflite_int8, tflite_runner
 
-    path = os.path.join(workdir(cfg), f"{model.name}.b{cfg.static_batch}.int8.tflite")
+    path = os.path.join(workdir(cfg), f"{model.file_stem()}.b{cfg.static_batch}.int8.tflite")
     if not os.path.exists(path):
         qcfg = QuantConfig(source=cfg.calibration, gamma=model.gamma, n_pairs=cfg.calibration_pairs)
         quantize_tflite_int8(fp32_tflite(model, cfg), path, calibration_batches(model.in_channels, qcfg))

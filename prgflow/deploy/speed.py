@@ -256,7 +256,8 @@ def run_speed(cfg: SpeedConfig) -> list[dict]:
                     tm = time_call(lambda: runner(x), cfg.warmup, cfg.repeats, cfg.round_s)
                     pps = b / (tm.median_ms * 1e-3)
                     rows.append(dict(
-                        kind="deep", model=model.name, runtime=rt, threads=threads, batch=b, pairs_per_s=pps,
+                        kind="deep", model=model.name, weights="trained" if model.pretrained else "random",
+                        runtime=rt, threads=threads, batch=b, pairs_per_s=pps,
                         latency_ms=tm.median_ms, latency_p10_ms=tm.p10_ms, latency_p90_ms=tm.p90_ms, calls=tm.calls,
                         gflop_per_pair=flops / 1e9, achieved_gflops=flops * pps / 1e9, sgemm_peak_gflops=peaks[t],
                         peak_fraction=peak_fraction(flops, pps, peaks[t]),
@@ -347,10 +348,15 @@ def _isa_worker(job: dict) -> list[dict]:
         runner = RUNTIMES.get("torch")(model, RuntimeConfig(threads=1))
         x = benchmark_inputs(1, model.in_channels)
         tm = time_call(lambda: runner(x), job["warmup"], job["repeats"], job["round_s"])
-        out.append(dict(model=model.name, pairs_per_s=1e3 / tm.median_ms, latency_ms=tm.median_ms,
+        out.append(dict(model=model.name, weights="trained" if model.pretrained else "random", pairs_per_s=1e3 / tm.median_ms, latency_ms=tm.median_ms,
                         latency_p10_ms=tm.p10_ms, latency_p90_ms=tm.p90_ms, calls=tm.calls,
                         torch_capability=torch.backends.cpu.get_cpu_capability()))
     return out
+
+
+def shown_name(r: dict) -> str:
+    """A row's model as tables show it: ``NAME (random)`` where the network had random weights (speed only)."""
+    return f"{r['model']} (random)" if r.get("weights") == "random" else r["model"]
 
 
 def _row_notes(r: dict) -> str:
@@ -373,7 +379,7 @@ def _peak_pct(r: dict) -> str:
 
 
 SPEED_COLUMNS = (
-    Col("model", "model"), Col("runtime", "runtime"), Col("isa", "ISA"), Col("threads", "threads"), Col("batch", "batch"),
+    Col(lambda r: shown_name(r), "model"), Col("runtime", "runtime"), Col("isa", "ISA"), Col("threads", "threads"), Col("batch", "batch"),
     Col("pairs_per_s", "pairs/s", ".0f"),
     Col(lambda r: f"{r['x_orb']:.2f}" if isinstance(r.get("x_orb"), (int, float)) else "-", "x ORB"),
     Col(lambda r: f"{r['latency_ms']:.3f} ({r['latency_p10_ms']:.3f}-{r['latency_p90_ms']:.3f})", "latency ms (p10-p90)"),

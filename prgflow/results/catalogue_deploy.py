@@ -89,7 +89,7 @@ register(
           "--threads 1 --batches 1 --repeats 11 --baselines orb,fft --pipeline", SMALL_HALF, (SMALL_HALF, RESNET_L, VANILLA_L),
           10, csv=False, note="--pipeline also flies the circle with the default estimator (the shipped resnet4-t2s2-large+lk)",
           quick_rest="--pipeline --pipeline-duration 1 ", host=("avx2", "!avx512f")),
-    speed("speed-avx512-pipeline", "speed_avx512_pipeline", f"{TARGETS};{PS1_HALF}",
+    speed("speed-avx512-pipeline", "speed_avx512_pipeline", f"{SMALL_HALF};{PS1_HALF};{RESNET_L};{VANILLA_L}",
           "ort-fp32,ort-fp32-nchwc,ort-int8,openvino-fp32,openvino-int8",
           "--threads 1 --batches 1 --repeats 11 --baselines orb,fft --pipeline", SMALL_HALF,
           (SMALL_HALF, PS1_HALF, RESNET_L, VANILLA_L), 15, csv=False, extras=ONNX + OPENVINO,

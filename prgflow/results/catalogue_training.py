@@ -21,6 +21,7 @@ SHIPPED: dict[str, tuple[str, float]] = {
     "resnet4-t2s2-large-da": ("runs/resnet4-t2s2-large-da/stage-2", 1.3),
     "resnet4-t2s2-small": ("runs/resnet4-t2s2-small/stage-3", 2.9),
     "squeezenet4-t2s2-small": ("runs/squeezenet4-t2s2-small/stage-4", 7.0),
+    "vanilla1-ps1-small-half": ("runs/vanilla1-ps1-small-half", 1.0),
     "vanilla4-t2s2-large": ("runs/vanilla4-t2s2-large/stage-3", 3.0),
     "vanilla4-t2s2-large-gamma2": ("runs/vanilla4-t2s2-large-gamma2/stage-6", 8.2),
     "vanilla4-t2s2-small-half": ("runs/vanilla4-t2s2-small-half", 1.1),
