@@ -239,6 +239,26 @@ def test_time_call_measures_a_known_delay():
         time_call(lambda: None, warmup=0, repeats=0, round_s=0.1)
 
 
+def test_interleaved_timing_measures_each_callable_and_alternates_their_rounds():
+    from prgflow.deploy.speed import time_interleaved
+
+    order: list[str] = []
+
+    def sleeper(key: str, s: float):
+        def fn() -> None:
+            order.append(key)
+            time.sleep(s)
+        return fn
+
+    t = time_interleaved({"a": sleeper("a", 0.002), "b": sleeper("b", 0.006)}, warmup=1, repeats=3, round_s=0.012)
+    assert 1.9 < t["a"].median_ms < 10 and 5.9 < t["b"].median_ms < 20 and t["b"].median_ms > t["a"].median_ms
+    timed = order[4:]  # after one warm-up and one sizing call each
+    switches = sum(1 for x, y in zip(timed, timed[1:]) if x != y)
+    assert switches == 5  # a-round, b-round, three times: a b a b a b
+    with pytest.raises(InputError):
+        time_interleaved({"a": lambda: None}, warmup=0, repeats=0, round_s=0.1)
+
+
 def test_speed_rows_are_consistent(tmp_path):
     cfg = SpeedConfig(models=("vanilla:small:Tx2,Sx2",), runtimes=("ort-fp32",), threads=(1,), batches=(1, 4), warmup=1,
                       repeats=2, round_s=0.01, baselines=("identity",), workdir=str(tmp_path))

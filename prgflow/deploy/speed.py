@@ -226,6 +226,33 @@ def benchmark_inputs(n: int, in_channels: int) -> np.ndarray:
     return network_input(*fs.inputs(grey=in_channels == 1))[:n]
 
 
+def time_interleaved(fns: dict, warmup: int, repeats: int, round_s: float) -> dict[str, Timing]:
+    """:func:`time_call` of several callables with their rounds interleaved (round k of every callable before round
+    k + 1 of any), so that a host whose speed drifts slows each alike and their ratios stay fair."""
+    if repeats < 1 or warmup < 0 or round_s <= 0:
+        raise InputError("need repeats >= 1, warmup >= 0 and a positive round time")
+    calls = {}
+    for key, fn in fns.items():
+        for _ in range(warmup):
+            fn()
+        t0 = time.perf_counter()
+        fn()
+        calls[key] = max(1, int(round_s / max(time.perf_counter() - t0, 1e-6)))
+    rounds: dict[str, list[float]] = {key: [] for key in fns}
+    for _ in range(repeats):
+        for key, fn in fns.items():
+            n = calls[key]
+            t0 = time.perf_counter()
+            for _ in range(n):
+                fn()
+            rounds[key].append((time.perf_counter() - t0) / n * 1e3)
+    out = {}
+    for key, r in rounds.items():
+        a = np.asarray(r)
+        out[key] = Timing(float(np.median(a)), float(np.percentile(a, 10)), float(np.percentile(a, 90)), calls[key] * repeats)
+    return out
+
+
 def run_speed(cfg: SpeedConfig) -> list[dict]:
     """Every model x runtime x threads x batch (+ classical baselines, + ISA rows); one dict per row."""
     from prgflow.estimators.deploy_model import load_model
@@ -243,17 +270,25 @@ def run_speed(cfg: SpeedConfig) -> list[dict]:
         model = load_model(spec)
         flops = count_flops(model.module, model.in_channels)
         x_all = benchmark_inputs(max(cfg.batches), model.in_channels)
-        for rt in cfg.runtimes:
-            for t in cfg.threads:
-                threads = resolve_threads(t)
+        skipped: set[str] = set()
+        for t in cfg.threads:
+            threads = resolve_threads(t)
+            runners = {}
+            for rt in cfg.runtimes:
+                if rt in skipped:
+                    continue
                 try:
-                    runner = RUNTIMES.get(rt)(model, RuntimeConfig(threads=threads, workdir=cfg.workdir))
+                    runners[rt] = RUNTIMES.get(rt)(model, RuntimeConfig(threads=threads, workdir=cfg.workdir))
                 except DeployError as err:
                     log.warning("skipping %s on %s: %s", spec, rt, err)
-                    break
-                for b in cfg.batches:
-                    x = x_all[:b]
-                    tm = time_call(lambda: runner(x), cfg.warmup, cfg.repeats, cfg.round_s)
+                    skipped.add(rt)
+            for b in cfg.batches:
+                x = x_all[:b]
+                # the runtimes of one model, threads and batch in interleaved rounds: their ratios are fair
+                timings = time_interleaved({rt: (lambda r=r: r(x)) for rt, r in runners.items()},
+                                           cfg.warmup, cfg.repeats, cfg.round_s)
+                for rt, runner in runners.items():
+                    tm = timings[rt]
                     pps = b / (tm.median_ms * 1e-3)
                     rows.append(dict(
                         kind="deep", model=model.name, weights="trained" if model.pretrained else "random",
