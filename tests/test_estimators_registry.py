@@ -234,6 +234,7 @@ def test_the_old_resolvers_go_through_the_registry() -> None:
     flow = build_flow_estimator("px4flow")
     assert flow.name == "px4flow" and not flow.estimates_zoom and not flow.batched
     assert build_flow_estimator(SMALL).batched
-    assert not load_model("vanilla1-ps1-small-half").pretrained  # the deploy commands' old plain spelling
+    assert not load_model("vanilla2-ps2-small-half").pretrained  # the deploy commands' old plain spelling
+    assert load_model("vanilla1-ps1-small-half").pretrained  # a shipped name is the shipped network
     with pytest.raises(Exception, match="classical estimator, not a network"):
         load_model("fft")

@@ -101,9 +101,12 @@ def test_half_resolution_sees_what_full_resolution_sees_at_half_scale():
 
 
 def test_half_names_load_as_random_speed_models():
-    for spec in ("vanilla:small:Tx2,Sx2:half", "vanilla1-ps1-small-half", "squeezenet4-t2s2-small-half"):
+    for spec in ("vanilla:small:Tx2,Sx2:half", "vanilla:small:PSx1:half", "squeezenet4-t2s2-small-half"):
         m = load_model(spec)
         assert not m.pretrained and m.module.resolution == 64 and m.name.endswith("-half")
+    shipped = load_model("vanilla1-ps1-small-half")  # the shipped one-block network, the same name as PSx1's spec
+    assert shipped.pretrained and shipped.module.resolution == 64
+    assert shipped.file_stem() != load_model("vanilla:small:PSx1:half").file_stem()  # their exports never collide
     with pytest.raises(ConfigError, match="half"):
         load_model("vanilla:small:Tx2,Sx2:quarter")
     with pytest.raises(PRGFlowError):  # a mistyped shipped name is an error, not a random network
