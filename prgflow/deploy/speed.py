@@ -80,23 +80,8 @@ class SpeedConfig:
 
 
 def time_call(fn, warmup: int, repeats: int, round_s: float) -> Timing:
-    """Median / p10 / p90 of the time per call (ms) over ``repeats`` rounds."""
-    if repeats < 1 or warmup < 0 or round_s <= 0:
-        raise InputError("need repeats >= 1, warmup >= 0 and a positive round time")
-    for _ in range(warmup):
-        fn()
-    t0 = time.perf_counter()
-    fn()
-    per_call = max(time.perf_counter() - t0, 1e-6)
-    n = max(1, int(round_s / per_call))
-    rounds = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        for _ in range(n):
-            fn()
-        rounds.append((time.perf_counter() - t0) / n * 1e3)
-    r = np.asarray(rounds)
-    return Timing(float(np.median(r)), float(np.percentile(r, 10)), float(np.percentile(r, 90)), n * repeats)
+    """Median / p10 / p90 of the time per call (ms) over ``repeats`` rounds (:func:`time_interleaved` of one)."""
+    return time_interleaved({"call": fn}, warmup, repeats, round_s)["call"]
 
 
 def cpu_model() -> str:
@@ -227,8 +212,9 @@ def benchmark_inputs(n: int, in_channels: int) -> np.ndarray:
 
 
 def time_interleaved(fns: dict, warmup: int, repeats: int, round_s: float) -> dict[str, Timing]:
-    """:func:`time_call` of several callables with their rounds interleaved (round k of every callable before round
-    k + 1 of any), so that a host whose speed drifts slows each alike and their ratios stay fair."""
+    """Median / p10 / p90 of the time per call (ms) of each callable: ``warmup`` calls, one call to size a round of
+    about ``round_s`` seconds, then ``repeats`` rounds, interleaved (round k of every callable before round k + 1 of
+    any), so that a host whose speed drifts slows each alike and their ratios stay fair."""
     if repeats < 1 or warmup < 0 or round_s <= 0:
         raise InputError("need repeats >= 1, warmup >= 0 and a positive round time")
     calls = {}
@@ -265,7 +251,7 @@ def run_speed(cfg: SpeedConfig) -> list[dict]:
     rows: list[dict] = []
     peaks = {t: sgemm_peak_gflops(resolve_threads(t)) for t in cfg.threads}
     ghz = cpu_ghz()
-    baselines_before = time_baselines(cfg, machine)  # and again after the networks: a drifting host shows
+    baselines_before = time_baselines(cfg, machine)  # timed again after the networks (bracket)
     for spec in cfg.models:
         model = load_model(spec)
         flops = count_flops(model.module, model.in_channels)
@@ -414,7 +400,7 @@ def _peak_pct(r: dict) -> str:
 
 
 SPEED_COLUMNS = (
-    Col(lambda r: shown_name(r), "model"), Col("runtime", "runtime"), Col("isa", "ISA"), Col("threads", "threads"), Col("batch", "batch"),
+    Col(shown_name, "model"), Col("runtime", "runtime"), Col("isa", "ISA"), Col("threads", "threads"), Col("batch", "batch"),
     Col("pairs_per_s", "pairs/s", ".0f"),
     Col(lambda r: f"{r['x_orb']:.2f}" if isinstance(r.get("x_orb"), (int, float)) else "-", "x ORB"),
     Col(lambda r: f"{r['latency_ms']:.3f} ({r['latency_p10_ms']:.3f}-{r['latency_p90_ms']:.3f})", "latency ms (p10-p90)"),
